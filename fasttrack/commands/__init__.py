@@ -1,0 +1,1 @@
+"""Sub-commands of the ``fasttrack`` CLI; each module defines HELP, add_arguments(parser), main(args)."""

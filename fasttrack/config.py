@@ -1,0 +1,278 @@
+"""Strict YAML configuration: a tree of frozen, typed dataclasses.
+
+A config file is parsed into :class:`Config`, whose sections are dataclasses
+owned by the stage that uses them (``fasttrack.motion.settings.DataSettings``,
+``fasttrack.models.settings.ModelSettings`` and so on). The loader is one
+general mechanism driven by the dataclass fields:
+
+* unknown keys are errors, with a suggestion (``did you mean 'particles'?``);
+* values are checked against the field's type (``int``, ``float``, ``bool``,
+  ``str``, ``Path``, ``Optional[T]``, ``tuple[T, ...]``, ``list[T]``,
+  ``Literal[...]`` and nested dataclasses);
+* ``field(metadata={"ge": 0, "le": 1})`` bounds are checked;
+* ``Path`` values resolve relative to the config file's folder.
+
+Every error is a :class:`~fasttrack.errors.InputError` whose one-line message
+names the file, the key path and what is allowed, e.g.
+``configs/x.yaml: tracker.particels: unknown key (did you mean 'particles'?)``.
+"""
+from __future__ import annotations
+
+import dataclasses
+import difflib
+import types
+import typing
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Literal, Optional, Union
+
+import yaml
+
+from .errors import InputError
+
+
+def bounded(default, ge=None, le=None, gt=None, lt=None, doc: str = ""):
+    """A dataclass field with a default and numeric bounds checked on load."""
+    meta = {k: v for k, v in dict(ge=ge, le=le, gt=gt, lt=lt, doc=doc).items() if v is not None and v != ""}
+    if isinstance(default, (list, dict)):
+        return field(default_factory=lambda: type(default)(default), metadata=meta)
+    return field(default=default, metadata=meta)
+
+
+# ----------------------------------------------------------------------------------------------
+# generic loader
+# ----------------------------------------------------------------------------------------------
+
+def _type_name(tp) -> str:
+    origin = typing.get_origin(tp)
+    if origin is Literal:
+        return "one of " + ", ".join(repr(a) for a in typing.get_args(tp))
+    if origin in (Union, types.UnionType):
+        args = [a for a in typing.get_args(tp) if a is not type(None)]
+        return " or ".join(_type_name(a) for a in args) + " or null"
+    if origin in (list, tuple):
+        args = typing.get_args(tp)
+        return f"a list of {_type_name(args[0])}" if args else "a list"
+    if origin is dict:
+        return "a mapping"
+    if dataclasses.is_dataclass(tp):
+        return "a mapping"
+    if tp is Path:
+        return "a path"
+    return {int: "an integer", float: "a number", bool: "true or false", str: "a string"}.get(tp, str(tp))
+
+
+def _fail(file, keypath, msg):
+    where = keypath or "(top level)"
+    raise InputError(f"{file}: {where}: {msg}")
+
+
+def _convert(value, tp, file, keypath, base: Path):
+    origin = typing.get_origin(tp)
+    if tp is Any:
+        return value
+    if origin in (Union, types.UnionType):
+        args = typing.get_args(tp)
+        if value is None and type(None) in args:
+            return None
+        non_none = [a for a in args if a is not type(None)]
+        errors = []
+        for a in non_none:
+            try:
+                return _convert(value, a, file, keypath, base)
+            except InputError as e:  # try the next alternative
+                errors.append(e)
+        _fail(file, keypath, f"expected {_type_name(tp)}, got {value!r}")
+    if origin is Literal:
+        allowed = typing.get_args(tp)
+        if value not in allowed:
+            close = difflib.get_close_matches(str(value), [str(a) for a in allowed], n=1)
+            hint = f" (did you mean {close[0]!r}?)" if close else ""
+            _fail(file, keypath, f"{value!r} is not allowed; expected {_type_name(tp)}{hint}")
+        return value
+    if origin in (list, tuple):
+        if not isinstance(value, (list, tuple)):
+            _fail(file, keypath, f"expected {_type_name(tp)}, got {value!r}")
+        args = typing.get_args(tp)
+        item_tp = args[0] if args else Any
+        if origin is tuple and len(args) >= 2 and args[1] is not Ellipsis:
+            if len(value) != len(args):
+                _fail(file, keypath, f"expected a list of {len(args)} items, got {len(value)}")
+            return tuple(_convert(v, a, file, f"{keypath}[{i}]", base) for i, (v, a) in enumerate(zip(value, args)))
+        out = [_convert(v, item_tp, file, f"{keypath}[{i}]", base) for i, v in enumerate(value)]
+        return tuple(out)  # frozen settings hold tuples
+    if origin is dict:
+        if not isinstance(value, dict):
+            _fail(file, keypath, f"expected a mapping, got {value!r}")
+        kt, vt = typing.get_args(tp) or (Any, Any)
+        return {_convert(k, kt, file, keypath, base): _convert(v, vt, file, f"{keypath}.{k}", base)
+                for k, v in value.items()}
+    if dataclasses.is_dataclass(tp):
+        return _build(tp, value, file, keypath, base)
+    if tp is bool:
+        if not isinstance(value, bool):
+            _fail(file, keypath, f"expected true or false, got {value!r}")
+        return value
+    if tp is int:
+        if isinstance(value, bool) or not isinstance(value, int):
+            _fail(file, keypath, f"expected an integer, got {value!r}")
+        return value
+    if tp is float:
+        if isinstance(value, bool) or not isinstance(value, (int, float)):
+            # YAML 1.1 reads 1e-3 as a string; accept numeric strings written in exponent form
+            if isinstance(value, str):
+                try:
+                    return float(value)
+                except ValueError:
+                    pass
+            _fail(file, keypath, f"expected a number, got {value!r}")
+        return float(value)
+    if tp is str:
+        if not isinstance(value, str):
+            _fail(file, keypath, f"expected a string, got {value!r}")
+        return value
+    if tp is Path:
+        if not isinstance(value, str):
+            _fail(file, keypath, f"expected a path, got {value!r}")
+        p = Path(value).expanduser()
+        return p if p.is_absolute() else (base / p)
+    raise TypeError(f"unsupported settings type {tp!r} at {keypath}")
+
+
+def _check_bounds(value, meta, file, keypath):
+    if value is None or not isinstance(value, (int, float)) or isinstance(value, bool):
+        return
+    for key, op, word in (("ge", lambda a, b: a >= b, ">="), ("gt", lambda a, b: a > b, ">"),
+                          ("le", lambda a, b: a <= b, "<="), ("lt", lambda a, b: a < b, "<")):
+        if key in meta and not op(value, meta[key]):
+            _fail(file, keypath, f"{value!r} is out of range; must be {word} {meta[key]}")
+
+
+def _build(cls, data, file, keypath, base: Path):
+    if data is None:
+        data = {}
+    if not isinstance(data, dict):
+        _fail(file, keypath, f"expected a mapping, got {data!r}")
+    hints = typing.get_type_hints(cls)
+    fields = {f.name: f for f in dataclasses.fields(cls) if f.init}
+    kwargs = {}
+    for key, value in data.items():
+        kp = f"{keypath}.{key}" if keypath else str(key)
+        if key not in fields:
+            close = difflib.get_close_matches(str(key), list(fields), n=1)
+            hint = f" (did you mean {close[0]!r}?)" if close else f" (allowed: {', '.join(fields)})"
+            _fail(file, kp, f"unknown key{hint}")
+        f = fields[key]
+        v = _convert(value, hints[key], file, kp, base)
+        _check_bounds(v, f.metadata, file, kp)
+        if isinstance(v, (tuple, list)):
+            for i, item in enumerate(v):
+                _check_bounds(item, f.metadata, file, f"{kp}[{i}]")
+        kwargs[key] = v
+    for name, f in fields.items():
+        if name not in kwargs and f.default is dataclasses.MISSING and f.default_factory is dataclasses.MISSING:
+            kp = f"{keypath}.{name}" if keypath else name
+            _fail(file, kp, f"required key is missing ({_type_name(hints[name])})")
+    try:
+        obj = cls(**kwargs)
+    except InputError:
+        raise
+    except (ValueError, TypeError) as e:  # __post_init__ cross-field checks
+        _fail(file, keypath, str(e))
+    return obj
+
+
+def from_dict(cls, data: dict, file: str = "<dict>", base: Path | None = None):
+    """Build settings of type ``cls`` from a plain mapping with the strict rules above."""
+    return _build(cls, data, file, "", Path(base) if base else Path.cwd())
+
+
+def to_dict(obj) -> Any:
+    """Plain YAML-able form of a settings tree (paths as strings, tuples as lists)."""
+    if dataclasses.is_dataclass(obj):
+        return {f.name: to_dict(getattr(obj, f.name)) for f in dataclasses.fields(obj)}
+    if isinstance(obj, (list, tuple)):
+        return [to_dict(v) for v in obj]
+    if isinstance(obj, dict):
+        return {str(k): to_dict(v) for k, v in obj.items()}
+    if isinstance(obj, Path):
+        return str(obj)
+    return obj
+
+
+def read_yaml(path) -> dict:
+    """Read a YAML mapping, turning a missing file or a syntax error into a one-line error."""
+    path = Path(path)
+    if not path.is_file():
+        raise InputError(f"{path}: no such config file (check the path)")
+    try:
+        data = yaml.safe_load(path.read_text())
+    except yaml.YAMLError as e:
+        mark = getattr(e, "problem_mark", None)
+        where = f"line {mark.line + 1}, column {mark.column + 1}" if mark else "syntax"
+        problem = getattr(e, "problem", None) or str(e).splitlines()[0]
+        raise InputError(f"{path}: {where}: invalid YAML ({problem})")
+    if data is None:
+        data = {}
+    if not isinstance(data, dict):
+        raise InputError(f"{path}: (top level): expected a mapping of sections, got {type(data).__name__}")
+    return data
+
+
+# ----------------------------------------------------------------------------------------------
+# the root config
+# ----------------------------------------------------------------------------------------------
+
+def _sections():
+    """Import the owners' section classes (kept lazy so config.py has no import cycle)."""
+    from .models.settings import ModelSettings
+    from .motion.settings import DataSettings
+    from .studio.settings import StudioSettings
+    from .tracking.settings import TrackerSettings, EvaluationSettings
+    from .vision.settings import LikelihoodSettings, ObserveSettings
+    return dict(data=DataSettings, model=ModelSettings, studio=StudioSettings, observe=ObserveSettings,
+                likelihood=LikelihoodSettings, tracker=TrackerSettings, evaluation=EvaluationSettings)
+
+
+def make_config_class():
+    secs = _sections()
+    fields_ = [("name", str, field(default="run")),
+               ("output", Optional[Path], field(default=None)),
+               ("seed", int, field(default=0)),
+               ("threads", int, field(default=0, metadata={"ge": 0}))]
+    fields_ += [(name, cls, field(default_factory=cls)) for name, cls in secs.items()]
+    return dataclasses.make_dataclass("Config", fields_, frozen=True)
+
+
+_CONFIG_CLASS = None
+
+
+def config_class():
+    global _CONFIG_CLASS
+    if _CONFIG_CLASS is None:
+        _CONFIG_CLASS = make_config_class()
+    return _CONFIG_CLASS
+
+
+def load_config(path, overrides: dict | None = None):
+    """Load and validate a YAML config; ``output`` defaults to ``runs/<name>`` beside the config."""
+    path = Path(path)
+    data = read_yaml(path)
+    if overrides:
+        data = _merge(data, overrides)
+    cfg = _build(config_class(), data, str(path), "", path.resolve().parent)
+    if cfg.output is None:
+        cfg = dataclasses.replace(cfg, output=Path.cwd() / "runs" / cfg.name)
+    return cfg
+
+
+def _merge(a: dict, b: dict) -> dict:
+    out = dict(a)
+    for k, v in b.items():
+        out[k] = _merge(out.get(k) or {}, v) if isinstance(v, dict) else v
+    return out
+
+
+def dump_config(cfg) -> str:
+    """The resolved config as YAML text (written beside every result)."""
+    return yaml.safe_dump(to_dict(cfg), sort_keys=False)
