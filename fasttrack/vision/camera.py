@@ -1,0 +1,88 @@
+"""Pinhole cameras with skew and Bouguet / OpenCV distortion.
+
+Notation (Bouguet's toolbox, as in HumanEva's ``.cal`` files):
+
+    X_c = R · X_w + T                      world (mm, Z up) → camera (mm, z forward)
+    x_n = (X_c[0] / X_c[2], X_c[1] / X_c[2]),  r² = |x_n|²
+    x_d = (1 + k1 r² + k2 r⁴ + k3 r⁶) x_n + [2 p1 x y + p2 (r² + 2x²),  p1 (r² + 2y²) + 2 p2 x y]
+    u   = fc[0] (x_d[0] + alpha · x_d[1]) + cc[0],   v = fc[1] x_d[1] + cc[1]
+
+``kc = (k1, k2, p1, p2, k3)`` is OpenCV's ``distCoeffs`` order. Pixel
+coordinates are 0-based with pixel centres at integers (OpenCV's rule).
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, field, replace
+
+import numpy as np
+
+
+@dataclass(frozen=True)
+class Camera:
+    """A calibrated camera. Arrays are float64; ``R`` is a rotation, world → camera."""
+    name: str
+    width: int
+    height: int
+    fc: np.ndarray                      # (2,) focal lengths, pixels
+    cc: np.ndarray                      # (2,) principal point, pixels (0-based)
+    R: np.ndarray                       # (3, 3)
+    T: np.ndarray                       # (3,) mm
+    kc: np.ndarray = field(default_factory=lambda: np.zeros(5))   # (5,) k1 k2 p1 p2 k3
+    alpha: float = 0.0                  # skew
+    grey: bool = False                  # monochrome sensor (HumanEva BW cameras)
+
+    def __post_init__(self):
+        for name, shape in (("fc", (2,)), ("cc", (2,)), ("R", (3, 3)), ("T", (3,)), ("kc", (5,))):
+            a = np.ascontiguousarray(np.asarray(getattr(self, name), dtype=np.float64))
+            if a.shape != shape:
+                raise ValueError(f"camera {self.name}: {name} must have shape {shape}, got {a.shape}")
+            object.__setattr__(self, name, a)
+
+    @property
+    def center(self) -> np.ndarray:
+        """Optical centre in world coordinates, ``-Rᵀ T``."""
+        return -self.R.T @ self.T
+
+    @property
+    def K(self) -> np.ndarray:
+        """Intrinsic matrix ``[[fx, alpha·fx, cx], [0, fy, cy], [0, 0, 1]]``."""
+        return np.array([[self.fc[0], self.alpha * self.fc[0], self.cc[0]],
+                         [0.0, self.fc[1], self.cc[1]], [0.0, 0.0, 1.0]])
+
+    def scaled(self, s: float) -> "Camera":
+        """The same camera for images resized by ``s`` (pixel centres map as (u + 0.5)·s − 0.5)."""
+        w = int(round(self.width * s))
+        h = int(round(self.height * s))
+        return replace(self, width=w, height=h, fc=self.fc * s, cc=(self.cc + 0.5) * s - 0.5)
+
+    def to_camera(self, X) -> np.ndarray:
+        """World points (..., 3) → camera coordinates (..., 3)."""
+        return np.asarray(X, dtype=np.float64) @ self.R.T + self.T
+
+    def project(self, X) -> np.ndarray:
+        """World points (..., 3) → pixels (..., 2) (plain NumPy; see the module docstring)."""
+        Xc = self.to_camera(X)
+        x = Xc[..., 0] / Xc[..., 2]
+        y = Xc[..., 1] / Xc[..., 2]
+        k1, k2, p1, p2, k3 = self.kc
+        r2 = x * x + y * y
+        radial = 1.0 + r2 * (k1 + r2 * (k2 + r2 * k3))
+        xd = x * radial + 2.0 * p1 * x * y + p2 * (r2 + 2.0 * x * x)
+        yd = y * radial + p1 * (r2 + 2.0 * y * y) + 2.0 * p2 * x * y
+        u = self.fc[0] * (xd + self.alpha * yd) + self.cc[0]
+        v = self.fc[1] * yd + self.cc[1]
+        return np.stack([u, v], axis=-1)
+
+
+def look_at(name: str, position, target, width: int = 640, height: int = 480, focal: float = 800.0,
+            up=(0.0, 0.0, 1.0), **kw) -> Camera:
+    """A camera at ``position`` (mm) looking at ``target``, image y pointing down, no distortion."""
+    c = np.asarray(position, dtype=np.float64)
+    z = np.asarray(target, dtype=np.float64) - c
+    z /= np.linalg.norm(z)
+    x = np.cross(z, np.asarray(up, dtype=np.float64))
+    x /= np.linalg.norm(x)
+    y = np.cross(z, x)
+    R = np.stack([x, y, z])
+    return Camera(name=name, width=width, height=height, fc=np.array([focal, focal]),
+                  cc=np.array([(width - 1) / 2.0, (height - 1) / 2.0]), R=R, T=-R @ c, **kw)
