@@ -182,9 +182,9 @@ def _build(cls, data, file, keypath, base: Path):
     return obj
 
 
-def from_dict(cls, data: dict, file: str = "<dict>", base: Path | None = None):
+def from_dict(cls, data: dict, file: str = "<dict>", base: Path | None = None, keypath: str = ""):
     """Build settings of type ``cls`` from a plain mapping with the strict rules above."""
-    return _build(cls, data, file, "", Path(base) if base else Path.cwd())
+    return _build(cls, data, file, keypath, Path(base) if base else Path.cwd())
 
 
 def to_dict(obj) -> Any:
@@ -236,11 +236,13 @@ def _sections():
 
 def make_config_class():
     secs = _sections()
+    from .tracking.methods import DEFAULT_METHODS, MethodSpec
     fields_ = [("name", str, field(default="run")),
                ("output", Optional[Path], field(default=None)),
                ("seed", int, field(default=0)),
                ("threads", int, field(default=0, metadata={"ge": 0}))]
     fields_ += [(name, cls, field(default_factory=cls)) for name, cls in secs.items()]
+    fields_ += [("methods", tuple[MethodSpec, ...], field(default=DEFAULT_METHODS))]
     return dataclasses.make_dataclass("Config", fields_, frozen=True)
 
 

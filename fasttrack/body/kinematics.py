@@ -216,26 +216,26 @@ COLLISION_FRACTION = 0.5
 
 @njit
 def _segment_distance(p0, p1, q0, q1):
-    """Shortest distance between 3D segments [p0,p1] and [q0,q1] (clamped closest points)."""
-    d1 = p1 - p0
-    d2 = q1 - q0
-    r = p0 - q0
-    a = d1 @ d1
-    e = d2 @ d2
-    f = d2 @ r
+    """Shortest distance between 3D segments [p0,p1] and [q0,q1] (clamped closest points), scalar code."""
+    d1x = p1[0] - p0[0]; d1y = p1[1] - p0[1]; d1z = p1[2] - p0[2]
+    d2x = q1[0] - q0[0]; d2y = q1[1] - q0[1]; d2z = q1[2] - q0[2]
+    rx = p0[0] - q0[0]; ry = p0[1] - q0[1]; rz = p0[2] - q0[2]
+    a = d1x * d1x + d1y * d1y + d1z * d1z
+    e = d2x * d2x + d2y * d2y + d2z * d2z
+    f = d2x * rx + d2y * ry + d2z * rz
     eps = 1e-12
     if a <= eps and e <= eps:
-        return np.sqrt(r @ r)
+        return np.sqrt(rx * rx + ry * ry + rz * rz)
     if a <= eps:
         s = 0.0
         tt = min(max(f / e, 0.0), 1.0)
     else:
-        c = d1 @ r
+        c = d1x * rx + d1y * ry + d1z * rz
         if e <= eps:
             tt = 0.0
             s = min(max(-c / a, 0.0), 1.0)
         else:
-            b = d1 @ d2
+            b = d1x * d2x + d1y * d2y + d1z * d2z
             den = a * e - b * b
             s = min(max((b * f - c * e) / den, 0.0), 1.0) if den > eps else 0.0
             tt = (b * s + f) / e
@@ -245,8 +245,10 @@ def _segment_distance(p0, p1, q0, q1):
             elif tt > 1.0:
                 tt = 1.0
                 s = min(max((b - c) / a, 0.0), 1.0)
-    dv = (p0 + d1 * s) - (q0 + d2 * tt)
-    return np.sqrt(dv @ dv)
+    dx = rx + d1x * s - d2x * tt
+    dy = ry + d1y * s - d2y * tt
+    dz = rz + d1z * s - d2z * tt
+    return np.sqrt(dx * dx + dy * dy + dz * dz)
 
 
 @pjit

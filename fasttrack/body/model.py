@@ -265,8 +265,19 @@ def body_from_lengths(height: float = 1750.0, **lengths: float) -> BodyShape:
                      seg_length=length, radii=radii, height=H)
 
 
-def rest_pose(height_mm: float = 900.0) -> np.ndarray:
-    """The 40-D zero pose with the pelvis at ``height_mm`` above the floor."""
+def standing_height(body: "BodyShape") -> float:
+    """Pelvis height (mm) at which the rest pose's ankles stand ``ankle_height`` above the floor."""
+    F = FRAME_INDEX
+    drop = -(body.offsets[F["l_thigh"], 2] + body.offsets[F["l_shin"], 2] + body.offsets[F["l_foot"], 2])
+    return float(drop + LENGTH_TABLE["ankle_height"] * body.height)
+
+
+def rest_pose(height_mm: "float | BodyShape | None" = None) -> np.ndarray:
+    """The 40-D zero pose, pelvis at ``height_mm`` (or standing on the floor for a BodyShape / the default body)."""
+    if height_mm is None:
+        height_mm = body_from_lengths()
+    if isinstance(height_mm, BodyShape):
+        height_mm = standing_height(height_mm)
     x = np.zeros(N_DOF)
-    x[ROOT_Z] = height_mm
+    x[ROOT_Z] = float(height_mm)
     return x

@@ -1,13 +1,69 @@
-"""Settings of the ``model:`` section (owned by fasttrack.models)."""
+"""Settings of the ``model:`` section (owned by fasttrack.models): the CRBM / imCRBM and its CD-M learning.
+
+Defaults follow the paper (§6 "Learning", Appendix): H = 100 hidden units, CD-10, 5000 epochs of
+mini-batches of 100 permuted windows, learning rate 1e-3 for every parameter but the
+autoregressive weights A (1e-5), momentum 0.9, learning temperature τ = 100, first order.
+
+Taylor's released code adds three things the paper does not mention; each is a setting here and
+**off by default** (the defaults follow the paper, so that the paper's models are reproduced and
+the additions can be measured against them):
+
+* ``weight_decay`` — L2 decay on W, A and B (Taylor's code: 2e-4), never on the biases;
+* ``warmup_epochs`` — epochs trained without momentum (Taylor's code: 5);
+* ``history_noise`` — std of Gaussian noise added to the history of every training window
+  (Taylor's code: 1, i.e. unit noise on the z-scored history).
+
+``gradient``: the CD gradient of C and A. ``exact`` uses the residual x − ĉ_k of the component
+the statistic is assigned to (the derivative of −E); ``code`` uses x, as Taylor's imCRBM code
+does. They coincide for K = 1 (ĉ is the same in both phases) and differ when k⁺ ≠ k⁻.
+
+``labelled``: fix the positive-phase component to each window's activity label (imCRBM-2L, the
+negative phase still samples it); otherwise it is sampled in both phases (imCRBM-10U, the CRBM).
+
+``tau_test`` is the temperature of prediction and generation (Taylor's code: 1); ``gibbs_steps``
+the G alternations of a prediction (paper: 100). The tracker has its own ``tracker.gibbs_steps``
+and ``tracker.tau``; these two are the defaults of ``fasttrack generate`` and ``MotionModel.predict``.
+
+``kernel``: the implementation of the CD-M chain — ``fused`` (one parallel Numba kernel over the
+cases of a mini-batch) or ``blas`` (NumPy, one GEMM per Gibbs step over the mini-batch, grouped
+per component). Both draw the same counter-based random numbers and agree to rounding; ``fused``
+is the default because it is the faster one on CPUs (``fasttrack bench models``).
+
+``divergence``: training stops with an error when the epoch's reconstruction error is NaN/inf
+or exceeds this factor times the first epoch's (the last good parameters are kept).
+``seed``: the training seed; null uses the config's root ``seed``.
+"""
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Literal, Optional
 
 from ..config import bounded
 
 
 @dataclass(frozen=True)
 class ModelSettings:
-    components: int = bounded(1, ge=1)
-    hidden: int = bounded(100, ge=1)
-    order: int = bounded(1, ge=1)
+    components: int = bounded(1, ge=1, doc="K; 1 is the CRBM")
+    hidden: int = bounded(100, ge=1, doc="H binary hidden units per component")
+    order: int = bounded(1, ge=1, doc="N past frames in the history")
+    labelled: bool = False
+    # --- CD-M learning (paper §6 and Appendix) ---
+    cd_steps: int = bounded(10, ge=1, doc="M of CD-M")
+    epochs: int = bounded(5000, ge=1)
+    batch: int = bounded(100, ge=1, doc="windows per mini-batch")
+    lr: float = bounded(1e-3, gt=0, doc="learning rate of W, B, C, Dh")
+    lr_A: float = bounded(1e-5, ge=0, doc="learning rate of the autoregressive weights A")
+    momentum: float = bounded(0.9, ge=0, lt=1)
+    tau: float = bounded(100.0, gt=0, doc="component temperature during learning")
+    gradient: Literal["exact", "code"] = "exact"
+    weight_decay: float = bounded(0.0, ge=0, doc="L2 decay on W, A, B (Taylor's code: 2e-4)")
+    warmup_epochs: int = bounded(0, ge=0, doc="epochs without momentum (Taylor's code: 5)")
+    history_noise: float = bounded(0.0, ge=0, doc="std of noise on the history (Taylor's code: 1)")
+    init_scale: float = bounded(0.01, gt=0, doc="std of the initial W, A, B")
+    kernel: Literal["fused", "blas"] = "fused"
+    checkpoint_every: int = bounded(100, ge=0, doc="epochs between checkpoints (0: never)")
+    divergence: float = bounded(1e3, gt=1, doc="stop if recon error > this × first epoch's")
+    seed: Optional[int] = None
+    # --- prediction / generation ---
+    tau_test: float = bounded(1.0, gt=0, doc="component temperature at test time")
+    gibbs_steps: int = bounded(100, ge=1, doc="G alternations per prediction")

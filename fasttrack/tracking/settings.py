@@ -1,16 +1,121 @@
-"""Settings of the ``tracker:`` and ``evaluation:`` sections (owned by fasttrack.tracking)."""
+"""Settings of the ``tracker:`` and ``evaluation:`` sections (owned by fasttrack.tracking).
+
+Units: root positions in mm, angles in radians, per frame of the tracked video.
+
+``tracker:``
+    particles, filter ("sir" | "annealed"), resampling scheme, ESS threshold,
+    estimate ("mean" | "map"), the Gaussian diffusion of the Baseline
+    (``diffusion``) and the small one added after a learned prior's sample
+    (``prior_diffusion``, paper footnote 3), the prior's Gibbs steps G and
+    test-time temperature τ, the annealing schedule, which methods and
+    cameras (together, or each alone: ``monocular``), frames, threads.
+``evaluation:``
+    runs R (seeds ``seed_base + r``), and the "lost track" rule.
+
+Defaults and their source:
+
+* ``resampling: systematic`` and ``ess_threshold: 1.0`` (resample every frame) —
+  the SIR of the paper (Eq. 13).
+* ``gibbs_steps: 100`` (paper §5), ``tau: 1.0`` (Taylor's released code).
+* ``annealing``: 5 layers (paper Table 2 / §6.3, after Balan et al. 2005),
+  survival rate 0.5 (Deutscher & Reid 2005), diffusion halved per layer.
+* ``diffusion``: 15 mm / 0.05 rad per frame for the Baseline (a zero-order
+  model must cover the motion between frames, ≈ 10–25 mm of root travel at
+  60 Hz walking); ``prior_diffusion``: 2 mm / 0.01 rad (the "small amount of
+  Gaussian noise" of footnote 3). Both are per-frame standard deviations and
+  should be tuned with the frame rate.
+"""
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
+from typing import Literal, Optional
+
+import numpy as np
 
 from ..config import bounded
+
+FILTERS = ("sir", "annealed")
+RESAMPLING_SCHEMES = ("systematic", "stratified", "multinomial", "residual")
+ESTIMATES = ("mean", "map")
+
+
+@dataclass(frozen=True)
+class DiffusionSettings:
+    """Per-DoF-group standard deviation of a Gaussian pose diffusion, per frame.
+
+    ``position`` (mm) applies to the root translation DoF (root_x, root_y, root_z);
+    ``angle`` (rad) to every rotational DoF (root yaw/pitch/roll and all joints).
+    """
+    position: float = bounded(15.0, ge=0, doc="mm per frame, root translation")
+    angle: float = bounded(0.05, ge=0, doc="rad per frame, every rotation")
+
+    def std(self) -> np.ndarray:
+        """σ (40,) in the DOF layout of fasttrack.body.model: position where DOF_AXIS ≥ 3, else angle."""
+        from ..body.model import DOF_AXIS
+        return np.where(DOF_AXIS >= 3, float(self.position), float(self.angle)).astype(np.float64)
+
+
+@dataclass(frozen=True)
+class PriorDiffusionSettings(DiffusionSettings):
+    """The small diffusion after a learned prior's sample (paper footnote 3); same fields, smaller defaults."""
+    position: float = bounded(2.0, ge=0, doc="mm per frame, root translation")
+    angle: float = bounded(0.01, ge=0, doc="rad per frame, every rotation")
+
+
+@dataclass(frozen=True)
+class AnnealingSettings:
+    """Annealed particle filter (Deutscher & Reid 2005): L layers per frame.
+
+    Layer l weights with p(y|x)^β_l, β_l found by bisection so that ESS/P equals
+    ``survival``; the diffusion of layer l > 0 is ``shrink**l`` times the dynamics'.
+    ``beta_max`` caps β (None: unbounded, as in Deutscher & Reid).
+    """
+    layers: int = bounded(5, ge=1)
+    survival: float = bounded(0.5, gt=0, lt=1)
+    shrink: float = bounded(0.5, gt=0, le=1)
+    beta_max: Optional[float] = bounded(None, gt=0)
 
 
 @dataclass(frozen=True)
 class TrackerSettings:
+    """The ``tracker:`` section. ``particles`` is the count in every layer of an annealed filter
+    (for the likelihood cost of SIR with P particles use P / layers)."""
     particles: int = bounded(1000, ge=1)
+    filter: Literal["sir", "annealed"] = "sir"
+    resampling: Literal["systematic", "stratified", "multinomial", "residual"] = "systematic"
+    #: resample when ESS < ess_threshold · P; 1.0 (default) resamples every frame, 0 never
+    ess_threshold: float = bounded(1.0, ge=0, le=1)
+    estimate: Literal["mean", "map"] = "mean"
+    #: Baseline dynamics x_t = x_{t-1} + N(0, diag σ²)
+    diffusion: DiffusionSettings = field(default_factory=DiffusionSettings)
+    #: diffusion added after a learned prior's sample (paper footnote 3)
+    prior_diffusion: PriorDiffusionSettings = field(default_factory=PriorDiffusionSettings)
+    gibbs_steps: int = bounded(100, ge=1)
+    tau: float = bounded(1.0, gt=0)
+    annealing: AnnealingSettings = field(default_factory=AnnealingSettings)
+    #: names of the config's methods to run, in order; empty: all of them
+    methods: tuple[str, ...] = ()
+    #: cameras of the take to track with (empty: all of them)
+    cameras: tuple[str, ...] = ()
+    #: track with each camera of ``cameras`` alone (paper §6.3) instead of all together
+    monocular: bool = False
+    #: track at most this many frames of each sequence (None: all)
+    frames: Optional[int] = bounded(None, ge=2)
+    #: Numba threads for tracking (0: the top-level ``threads``, or Numba's default)
+    threads: int = bounded(0, ge=0)
+
+    def __post_init__(self):
+        for key in ("methods", "cameras"):
+            names = getattr(self, key)
+            if len(set(names)) != len(names):
+                raise ValueError(f"{key} lists a name twice: {list(names)}; list each once")
 
 
 @dataclass(frozen=True)
 class EvaluationSettings:
+    """The ``evaluation:`` section: R runs with seeds ``seed_base + r`` (r = 0..R-1); a run is
+    *lost* from the first frame of ``lost_frames`` consecutive frames with error > ``lost_mm``."""
     runs: int = bounded(5, ge=1)
+    seed_base: int = bounded(0, ge=0)
+    lost_mm: float = bounded(200.0, gt=0)
+    lost_frames: int = bounded(10, ge=1)

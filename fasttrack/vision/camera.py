@@ -8,7 +8,14 @@ Notation (Bouguet's toolbox, as in HumanEva's ``.cal`` files):
     u   = fc[0] (x_d[0] + alpha · x_d[1]) + cc[0],   v = fc[1] x_d[1] + cc[1]
 
 ``kc = (k1, k2, p1, p2, k3)`` is OpenCV's ``distCoeffs`` order. Pixel
-coordinates are 0-based with pixel centres at integers (OpenCV's rule).
+coordinates are 0-based with pixel centres at integers (OpenCV's rule): the
+top-left pixel covers [-0.5, 0.5)², the image [-0.5, W-0.5) × [-0.5, H-0.5).
+The OpenCV intrinsic matrix is ``K = [[fx, α·fx, cx], [0, fy, cy], [0, 0, 1]]``
+(:attr:`Camera.K`, :meth:`Camera.from_opencv`).
+
+Readers and writers of calibration files are in :mod:`fasttrack.vision.calibration`
+(HumanEva ``.cal`` files use 1-based Matlab pixel coordinates and are converted
+on read/write), the Numba projection kernel in :mod:`fasttrack.vision.project`.
 """
 from __future__ import annotations
 
@@ -49,6 +56,48 @@ class Camera:
         return np.array([[self.fc[0], self.alpha * self.fc[0], self.cc[0]],
                          [0.0, self.fc[1], self.cc[1]], [0.0, 0.0, 1.0]])
 
+    @classmethod
+    def from_opencv(cls, name: str, width: int, height: int, K, dist, R, T, **kw) -> "Camera":
+        """From OpenCV's K (3,3), distCoeffs (≤5: k1 k2 p1 p2 [k3]), R (3,3) or rvec (3,), T (3,).
+
+        Skew is ``alpha = K[0,1] / K[0,0]``; ``K[1,0]``, ``K[2,:2]`` must be 0 and ``K[2,2]`` 1.
+        """
+        K = np.asarray(K, dtype=np.float64).reshape(3, 3)
+        if K[1, 0] != 0.0 or K[2, 0] != 0.0 or K[2, 1] != 0.0 or K[2, 2] != 1.0 or K[0, 0] == 0.0:
+            raise ValueError(f"camera {name}: camera matrix must be [[fx, s, cx], [0, fy, cy], [0, 0, 1]]")
+        d = np.ravel(np.asarray(dist, dtype=np.float64))
+        if d.size > 5:
+            if np.any(d[5:] != 0.0):
+                raise ValueError(f"camera {name}: only 5 distortion coefficients (k1 k2 p1 p2 k3) are supported")
+            d = d[:5]
+        kc = np.zeros(5)
+        kc[:d.size] = d
+        R = np.asarray(R, dtype=np.float64)
+        if R.size == 3:
+            R = rodrigues(R)
+        return cls(name=name, width=int(width), height=int(height), fc=np.array([K[0, 0], K[1, 1]]),
+                   cc=np.array([K[0, 2], K[1, 2]]), R=R.reshape(3, 3), T=np.ravel(T), kc=kc,
+                   alpha=float(K[0, 1] / K[0, 0]), **kw)
+
+    @property
+    def rvec(self) -> np.ndarray:
+        """Rotation vector (3,) of ``R`` (axis · angle, OpenCV's Rodrigues form)."""
+        return rotation_vector(self.R)
+
+    def rotation_error(self) -> float:
+        """max |Rᵀ R − I| plus |det R − 1| (0 for an exact rotation)."""
+        return float(np.abs(self.R.T @ self.R - np.eye(3)).max() + abs(np.linalg.det(self.R) - 1.0))
+
+    def in_view(self, X, margin: float = 0.0) -> np.ndarray:
+        """Boolean (...,): the world point is in front of the camera and projects inside the image
+        (grown by ``margin`` pixels)."""
+        Xc = self.to_camera(X)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            uv = self.project(X)
+        lo = -0.5 - margin
+        return ((Xc[..., 2] > 0) & (uv[..., 0] >= lo) & (uv[..., 0] < self.width - 0.5 + margin)
+                & (uv[..., 1] >= lo) & (uv[..., 1] < self.height - 0.5 + margin))
+
     def scaled(self, s: float) -> "Camera":
         """The same camera for images resized by ``s`` (pixel centres map as (u + 0.5)·s − 0.5)."""
         w = int(round(self.width * s))
@@ -72,6 +121,36 @@ class Camera:
         u = self.fc[0] * (xd + self.alpha * yd) + self.cc[0]
         v = self.fc[1] * yd + self.cc[1]
         return np.stack([u, v], axis=-1)
+
+
+def rodrigues(rvec) -> np.ndarray:
+    """Rotation matrix (3,3) of a rotation vector: R = I + sinθ [k]× + (1 − cosθ) [k]×², θ = |rvec|."""
+    r = np.asarray(rvec, dtype=np.float64).ravel()
+    theta = float(np.linalg.norm(r))
+    if theta < 1e-300:
+        return np.eye(3)
+    k = r / theta
+    Kx = np.array([[0.0, -k[2], k[1]], [k[2], 0.0, -k[0]], [-k[1], k[0], 0.0]])
+    return np.eye(3) + np.sin(theta) * Kx + (1.0 - np.cos(theta)) * (Kx @ Kx)
+
+
+def rotation_vector(R) -> np.ndarray:
+    """Rotation vector (3,) of a rotation matrix (inverse of :func:`rodrigues`, θ ∈ [0, π])."""
+    R = np.asarray(R, dtype=np.float64)
+    c = np.clip((np.trace(R) - 1.0) / 2.0, -1.0, 1.0)
+    theta = float(np.arccos(c))
+    w = np.array([R[2, 1] - R[1, 2], R[0, 2] - R[2, 0], R[1, 0] - R[0, 1]])
+    if theta < 1e-12:
+        return 0.5 * w
+    if np.pi - theta < 1e-6:
+        # near π: axis from the symmetric part, sign fixed by the antisymmetric residue
+        B = (R + np.eye(3)) / 2.0
+        i = int(np.argmax(np.diag(B)))
+        k = B[:, i] / np.sqrt(max(B[i, i], 1e-300))
+        if k @ w < 0:
+            k = -k
+        return k * theta
+    return w * (theta / (2.0 * np.sin(theta)))
 
 
 def look_at(name: str, position, target, width: int = 640, height: int = 480, focal: float = 800.0,

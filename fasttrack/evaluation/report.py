@@ -1,0 +1,104 @@
+"""``report.md``: the tables of an experiment, in the form of the paper's Tables 1–4.
+
+* Sequence error: one row per method, a column for all frames and one per
+  activity segment ``(label, start, stop)`` (frames [start, stop), as in
+  ``Sequence.segments``), each cell ``mean ± std`` over the R runs (mm).
+* Per-marker error: one row per marker of the HumanEva set, one column per
+  method (mean over runs and frames, mm).
+* Lost tracks (when a rule is given): runs lost, median first lost frame.
+* Optional figure links, free-text notes and the resolved config.
+
+:func:`render_report` builds the text; :func:`write_report` writes it atomically.
+"""
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Sequence
+
+import numpy as np
+
+from ..body.model import MARKERS
+from ..io import write_text
+from .metrics import MethodErrors, mean_std
+
+
+def _pm(mean: float, std: float) -> str:
+    return "–" if not np.isfinite(mean) else f"{mean:.2f} ± {std:.2f}"
+
+
+def _table(header: Sequence[str], rows: Sequence[Sequence[str]]) -> list[str]:
+    out = ["| " + " | ".join(header) + " |", "|" + "|".join(["---"] + ["---:"] * (len(header) - 1)) + "|"]
+    out += ["| " + " | ".join(r) + " |" for r in rows]
+    return out
+
+
+def _check_segments(segments, T: int) -> list[tuple[str, int, int]]:
+    out = []
+    for seg in segments:
+        label, start, stop = seg
+        start, stop = int(start), int(stop)
+        if not 0 <= start < stop:
+            raise ValueError(f"segment {label!r}: need 0 <= start < stop, got [{start}, {stop})")
+        out.append((str(label), start, min(stop, T)))
+    return out
+
+
+def render_report(methods: Sequence[MethodErrors], title: str = "Tracking results", segments=(),
+                  lost_mm: float | None = None, lost_frames: int | None = None, notes: Sequence[str] = (),
+                  figures: Sequence[tuple[str, str]] = (), config_text: str | None = None,
+                  frame_offset: int = 0) -> str:
+    """The markdown text of the report (see the module docstring). ``figures`` are (caption, relative path).
+
+    ``segments`` index the error arrays (0 = first tracked frame); column headings show them as
+    video frame numbers, ``frame_offset`` + index (the plots' ``frame_offset``).
+    """
+    if not methods:
+        raise ValueError("render_report needs at least one method")
+    T = max(m.frames for m in methods)
+    segs = _check_segments(segments, T)
+    runs = sorted({m.runs for m in methods})
+    lines = [f"# {title}", ""]
+    o = int(frame_offset)
+    lines += [f"Mean 15-marker error (mm), mean ± std over {', '.join(map(str, runs))} run(s) per method; "
+              f"{T} tracked frames (video frames [{o}, {o + T})).", ""]
+
+    header = ["Method", f"All frames [{o}, {o + T})"] + [f"{lab} [{o + a}, {o + b})" for lab, a, b in segs]
+    rows = []
+    for m in methods:
+        row = [m.method, _pm(*m.summary())]
+        row += [_pm(*m.summary(a, b)) for _, a, b in segs]
+        rows.append(row)
+    lines += ["## Sequence error", ""] + _table(header, rows) + [""]
+
+    lines += ["## Per-marker error (mm, mean over runs and frames)", ""]
+    per = [m.per_marker() for m in methods]
+    rows = [[name] + [f"{p[j]:.1f}" if np.isfinite(p[j]) else "–" for p in per] for j, name in enumerate(MARKERS)]
+    lines += _table(["Marker"] + [m.method for m in methods], rows) + [""]
+
+    if lost_mm is not None and lost_frames is not None:
+        lines += [f"## Lost tracks (error > {lost_mm:g} mm for {int(lost_frames)} consecutive frames)", ""]
+        rows = []
+        for m in methods:                      # first lost frame as a video frame number; frames tracked as a count
+            lost = m.lost(lost_mm, lost_frames)
+            firsts = [f for f in lost if f is not None]
+            med = f"{o + np.median(firsts):.0f}" if firsts else "–"
+            tracked = mean_std([f if f is not None else m.frames for f in lost])
+            rows.append([m.method, f"{len(firsts)} / {m.runs}", med, _pm(*tracked)])
+        lines += _table(["Method", "Runs lost", "Median first lost frame", "Frames tracked"], rows) + [""]
+
+    if figures:
+        lines += ["## Figures", ""]
+        for caption, rel in figures:
+            lines += [f"![{caption}]({rel})", ""]
+    if notes:
+        lines += ["## Notes", ""] + [f"- {n}" for n in notes] + [""]
+    if config_text:
+        lines += ["## Resolved config", "", "```yaml", config_text.rstrip("\n"), "```", ""]
+    return "\n".join(lines)
+
+
+def write_report(path, methods: Sequence[MethodErrors], **kwargs) -> Path:
+    """Write :func:`render_report` (same keyword arguments) to ``path`` atomically; returns the path."""
+    path = Path(path)
+    write_text(path, render_report(methods, **kwargs))
+    return path

@@ -1,0 +1,299 @@
+"""Serial Numba workers shared by CD-M training and predictive sampling, and their constants.
+
+Notation (paper §3, §4, Appendix; DESIGN §6). Visible x ∈ R^D (a z-scored invariant pose), binary
+hidden z ∈ {0,1}^H, component q = k ∈ {0..K−1}, history h ∈ R^{N·D} (newest frame first). Per
+component k, with parameters W_k (D,H), A_k (N·D,D), B_k (N·D,H), C_k (D,), Dh_k (H,)::
+
+    ĉ_k = C_k + h A_k                      dynamical visible bias   (Eq. 7)
+    d̂_k = Dh_k + h B_k                     dynamical hidden bias    (Eq. 8)
+    a_k = x W_k + d̂_k                      hidden input
+    F_k(x|h) = ½‖x − ĉ_k‖² − Σ_j softplus(a_kj)                   (Eq. 15)
+    p(q=k | x,h) ∝ exp(−F_k/τ)                                      (Eq. 16)
+    p(z_j=1 | x,h,k) = σ(a_kj)                                      (Eq. 3)
+    E[x | z,h,k] = ĉ_k + W_k z                                      (Eq. 4, mean field)
+
+Stable forms used here, with e = exp(−|a|) ∈ (0, 1]::
+
+    softplus(a) = max(a, 0) + log(1 + e)        Σ_j log(1 + e_j) = log Π_j (1 + e_j)
+    σ(a) = 1/(1 + e) if a ≥ 0 else e/(1 + e)
+
+The product has factors in (1, 2], so it is taken in blocks of :data:`PROD_BLOCK` terms (no
+overflow) and costs one ``log`` per block instead of one per unit. ``exp`` is evaluated by
+:func:`exp_neg_abs` — Cody–Waite range reduction and a degree-12 Taylor polynomial (relative error
+≤ 2 ulp) with the argument clamped at :data:`EXP_FLOOR`, below which 1 + e rounds to 1 exactly;
+it is plain arithmetic, so LLVM vectorises it (Numba here has no SVML, and ``math.exp`` in a loop
+is about 2.5× slower).
+
+Random numbers are counter-based, so kernels need no generator state and give the same result
+at any thread count: the uniform number ``c`` of item ``p`` (a training case or a particle) is
+SplitMix64 (Steele, Lea & Flood 2014) applied to ``key_p + c·γ``, mapped to [0, 1) by its top 53
+bits. Keys are drawn from the caller's ``numpy.random.Generator``. One Gibbs step ``s`` of an item
+uses counters ``s·(H+1)`` (component draw) and ``s·(H+1) + 1 + j`` (hidden unit j); see
+:func:`step_counter`. :func:`uniforms_numpy` computes the same numbers with NumPy (tests, references).
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from .._jit import njit
+
+# ----------------------------------------------------------------------------------------------
+# numeric constants (the only place that holds them)
+# ----------------------------------------------------------------------------------------------
+
+#: SplitMix64 increment (golden ratio) and finaliser multipliers
+SPLITMIX_GAMMA = np.uint64(0x9E3779B97F4A7C15)
+SPLITMIX_M1 = np.uint64(0xBF58476D1CE4E5B9)
+SPLITMIX_M2 = np.uint64(0x94D049BB133111EB)
+_S30, _S27, _S31, _S11 = np.uint64(30), np.uint64(27), np.uint64(31), np.uint64(11)
+#: 2^-53: a 53-bit integer times this is a double in [0, 1)
+U53 = 1.0 / 9007199254740992.0
+#: exp(x) for x below this is < 2^-57, so 1 + exp(x) == 1 in float64: clamping there is exact for softplus
+EXP_FLOOR = -40.0
+LOG2E = 1.4426950408889634
+LN2_HI = 6.93147180369123816490e-01   # Cody–Waite split of ln 2 (fdlibm)
+LN2_LO = 1.90821492927058770002e-10
+#: 2^n for n = −64..0 (index n + 64); |n| ≤ 58 after clamping at EXP_FLOOR
+POW2_NEG = np.ldexp(1.0, np.arange(-64, 1)).astype(np.float64)
+#: Taylor coefficients 1/n!, n = 0..12 (|r| ≤ ln2/2: truncation < 1e-18)
+EXP_COEF = np.array([1.0 / math.factorial(n) for n in range(13)], dtype=np.float64)
+#: terms per block of the softplus product Π (1 + e_j) (factors ≤ 2, so ≤ 2^512 per block)
+PROD_BLOCK = 512
+
+
+def step_counter(step: int, H: int) -> int:
+    """First counter of Gibbs step ``step``: u[s·(H+1)] draws the component, u[s·(H+1)+1+j] hidden unit j."""
+    return step * (H + 1)
+
+
+# ----------------------------------------------------------------------------------------------
+# counter-based uniforms
+# ----------------------------------------------------------------------------------------------
+
+@njit
+def uniform(key, counter):
+    """u = SplitMix64(key + counter·γ) · 2^-53 ∈ [0, 1) (key uint64, counter ≥ 0)."""
+    z = key + np.uint64(counter) * SPLITMIX_GAMMA
+    z = (z ^ (z >> _S30)) * SPLITMIX_M1
+    z = (z ^ (z >> _S27)) * SPLITMIX_M2
+    z = z ^ (z >> _S31)
+    return np.float64(z >> _S11) * U53
+
+
+def uniforms_numpy(keys, counters) -> np.ndarray:
+    """NumPy twin of :func:`uniform`, broadcasting ``keys`` (uint64) against ``counters`` (int)."""
+    keys = np.asarray(keys, dtype=np.uint64)
+    c = np.asarray(counters, dtype=np.int64).astype(np.uint64)
+    z = keys + c * SPLITMIX_GAMMA
+    z = (z ^ (z >> _S30)) * SPLITMIX_M1
+    z = (z ^ (z >> _S27)) * SPLITMIX_M2
+    z = z ^ (z >> _S31)
+    return (z >> _S11).astype(np.float64) * U53
+
+
+def step_uniforms(keys, steps: int, H: int) -> tuple[np.ndarray, np.ndarray]:
+    """The numbers a kernel draws for ``steps`` Gibbs steps: Uq (n, steps) and Uh (n, steps, H)."""
+    keys = np.asarray(keys, dtype=np.uint64)
+    s = np.arange(steps, dtype=np.int64)
+    base = s * (H + 1)
+    uq = uniforms_numpy(keys[:, None], base[None, :])
+    uh = uniforms_numpy(keys[:, None, None], (base[:, None] + 1 + np.arange(H))[None, :, :])
+    return uq, uh
+
+
+@njit
+def fill_step_uniforms(keys, steps, H, uq, uh):
+    """Kernel twin of :func:`step_uniforms`: fills uq (n, steps) and uh (n, steps, H) in place."""
+    for p in range(keys.shape[0]):
+        key = keys[p]
+        for s in range(steps):
+            c = s * (H + 1)
+            uq[p, s] = uniform(key, c)
+            for j in range(H):
+                uh[p, s, j] = uniform(key, c + 1 + j)
+
+
+# ----------------------------------------------------------------------------------------------
+# elementary maths
+# ----------------------------------------------------------------------------------------------
+
+@njit
+def exp_neg_abs(a, lo, hi, e):
+    """e[i] = exp(−|a[i]|) for i in [lo, hi), the argument clamped at EXP_FLOOR (vectorisable)."""
+    c0, c1, c2, c3, c4, c5, c6 = EXP_COEF[0], EXP_COEF[1], EXP_COEF[2], EXP_COEF[3], EXP_COEF[4], EXP_COEF[5], EXP_COEF[6]
+    c7, c8, c9, c10, c11, c12 = EXP_COEF[7], EXP_COEF[8], EXP_COEF[9], EXP_COEF[10], EXP_COEF[11], EXP_COEF[12]
+    for i in range(lo, hi):
+        x = -abs(a[i])
+        if x < EXP_FLOOR:
+            x = EXP_FLOOR
+        n = np.floor(x * LOG2E + 0.5)                  # exp(x) = 2^n · exp(r)
+        r = (x - n * LN2_HI) - n * LN2_LO              # |r| ≤ ln2/2
+        p = c12
+        p = p * r + c11
+        p = p * r + c10
+        p = p * r + c9
+        p = p * r + c8
+        p = p * r + c7
+        p = p * r + c6
+        p = p * r + c5
+        p = p * r + c4
+        p = p * r + c3
+        p = p * r + c2
+        p = p * r + c1
+        p = p * r + c0
+        e[i] = p * POW2_NEG[int(n) + 64]
+
+
+@njit
+def softplus_sum(a, e, lo, hi):
+    """Σ_{i∈[lo,hi)} softplus(a_i) = Σ max(a_i, 0) + log Π (1 + e_i), e = exp(−|a|) (4 partial sums)."""
+    s0 = 0.0
+    s1 = 0.0
+    s2 = 0.0
+    s3 = 0.0
+    logp = 0.0
+    b0 = lo
+    while b0 < hi:
+        b1 = min(b0 + PROD_BLOCK, hi)
+        p0 = 1.0
+        p1 = 1.0
+        p2 = 1.0
+        p3 = 1.0
+        i = b0
+        while i + 4 <= b1:
+            s0 += max(a[i], 0.0)
+            s1 += max(a[i + 1], 0.0)
+            s2 += max(a[i + 2], 0.0)
+            s3 += max(a[i + 3], 0.0)
+            p0 *= 1.0 + e[i]
+            p1 *= 1.0 + e[i + 1]
+            p2 *= 1.0 + e[i + 2]
+            p3 *= 1.0 + e[i + 3]
+            i += 4
+        while i < b1:
+            s0 += max(a[i], 0.0)
+            p0 *= 1.0 + e[i]
+            i += 1
+        logp += math.log((p0 * p1) * (p2 * p3))
+        b0 = b1
+    return ((s0 + s1) + (s2 + s3)) + logp
+
+
+@njit
+def half_sq_dist(x, c):
+    """½‖x − c‖² (4 partial sums)."""
+    n = x.shape[0]
+    s0 = 0.0
+    s1 = 0.0
+    s2 = 0.0
+    s3 = 0.0
+    i = 0
+    while i + 4 <= n:
+        d0 = x[i] - c[i]
+        d1 = x[i + 1] - c[i + 1]
+        d2 = x[i + 2] - c[i + 2]
+        d3 = x[i + 3] - c[i + 3]
+        s0 += d0 * d0
+        s1 += d1 * d1
+        s2 += d2 * d2
+        s3 += d3 * d3
+        i += 4
+    while i < n:
+        d = x[i] - c[i]
+        s0 += d * d
+        i += 1
+    return 0.5 * (((s0 + s1) + (s2 + s3)))
+
+
+# ----------------------------------------------------------------------------------------------
+# the model's conditionals for one item
+# ----------------------------------------------------------------------------------------------
+
+@njit
+def hidden_input(x, dhat_k, W_k, a, off):
+    """a[off:off+H] = x W_k + d̂_k (axpy over the rows of W_k, vectorised along H)."""
+    D, H = W_k.shape
+    for j in range(H):
+        a[off + j] = dhat_k[j]
+    for i in range(D):
+        xi = x[i]
+        w = W_k[i]
+        for j in range(H):
+            a[off + j] += xi * w[j]
+
+
+@njit
+def component_energies(x, chat, dhat, W, a, e, F):
+    """For every k: a_k (into a[k·H:(k+1)·H]), e = exp(−|a_k|) and F[k] = F_k(x|h) (Eq. 15)."""
+    K, D, H = W.shape
+    for k in range(K):
+        hidden_input(x, dhat[k], W[k], a, k * H)
+    exp_neg_abs(a, 0, K * H, e)
+    for k in range(K):
+        F[k] = half_sq_dist(x, chat[k]) - softplus_sum(a, e, k * H, (k + 1) * H)
+
+
+@njit
+def draw_component(F, tau, u):
+    """k with probability ∝ exp(−(F_k − min F)/τ): the first k with u·Σw < Σ_{l≤k} w_l."""
+    K = F.shape[0]
+    fmin = F[0]
+    for k in range(1, K):
+        if F[k] < fmin:
+            fmin = F[k]
+    total = 0.0
+    for k in range(K):
+        total += math.exp(-(F[k] - fmin) / tau)
+    t = u * total
+    c = 0.0
+    last = 0
+    for k in range(K):
+        w = math.exp(-(F[k] - fmin) / tau)
+        c += w
+        if w > 0.0:
+            last = k
+        if t < c:
+            return k
+    return last
+
+
+@njit
+def hidden_probs(a, e, off, H, prob):
+    """prob[j] = σ(a[off+j]) from e = exp(−|a|)."""
+    for j in range(H):
+        num = 1.0 if a[off + j] >= 0.0 else e[off + j]
+        prob[j] = num / (1.0 + e[off + j])
+
+
+@njit
+def sample_hidden(prob, key, c0, z):
+    """z[j] = 1 if u[c0 + j] < prob[j] else 0."""
+    for j in range(prob.shape[0]):
+        z[j] = 1.0 if uniform(key, c0 + j) < prob[j] else 0.0
+
+
+@njit
+def visible_mean(chat_k, Wt_k, z, x):
+    """x = ĉ_k + W_k z, summing the rows of W_kᵀ (H,D) where z_j = 1 (vectorised along D)."""
+    H, D = Wt_k.shape
+    for i in range(D):
+        x[i] = chat_k[i]
+    for j in range(H):
+        if z[j] != 0.0:
+            w = Wt_k[j]
+            for i in range(D):
+                x[i] += w[i]
+
+
+@njit
+def gibbs_component(x, chat, dhat, W, a, e, F, tau, key, c):
+    """Draw q from p(q|x,h) at τ with u[c]; leaves a_k and e filled for the drawn k (all k if K > 1)."""
+    K, D, H = W.shape
+    if K == 1:
+        hidden_input(x, dhat[0], W[0], a, 0)
+        exp_neg_abs(a, 0, H, e)
+        return 0
+    component_energies(x, chat, dhat, W, a, e, F)
+    return draw_component(F, tau, uniform(key, c))

@@ -1,0 +1,438 @@
+"""Pose sequences, training windows, splits and synthetic joins (DESIGN §4–§5, paper §6 "Learning").
+
+Notation: a :class:`Sequence` holds T global poses ``p_0..p_{T−1}`` (T,40) and the ground-truth
+markers (T,15,3) of one take (or of a synthetic join). The models train on the z-scored
+invariant frames ``x_t = (v_t − μ)/σ`` (:mod:`fasttrack.motion.representation`); row ``t`` of
+``to_invariant(p)`` encodes the step into pose frame ``t + 1`` (:data:`INVARIANT_OFFSET`).
+
+A training case is a window of N+1 consecutive frames of one sequence (paper §6): the target
+``x_t`` and its history ``h_t = [x_{t−1}, x_{t−2}, …, x_{t−N}]`` laid out as
+``H[:, k·D:(k+1)·D] = x_{t−1−k}`` (k = 0 the most recent frame). Windows never cross a
+sequence boundary, so a sequence of L invariant frames gives max(L − N, 0) windows.
+
+Activity labels are per frame, stored run-length encoded in ``Sequence.segments`` as
+``(label, start, stop)`` triples covering ``0..T`` in order.
+
+* :func:`load_sequences` — retarget takes (``fasttrack.motion.retarget.load_take``; memoised per
+  process on (path, fps, skeleton), optionally cached on disk) and cut them to ``start:stop``.
+* :func:`windows`, :func:`window_labels`, :func:`build_training_set`, :func:`training_set`.
+* :func:`join` — one take continued by another with a short blend (the walk→jog test of §6.2).
+* :func:`split_by_name`, :func:`split_random` — train/test splits of whole sequences.
+"""
+from __future__ import annotations
+
+import dataclasses
+import functools
+import hashlib
+import os
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Iterable
+
+import numpy as np
+
+from ..body.model import ANGLE_DOF, N_DOF, N_MARKERS, ROOT_XY, ROOT_YAW, BodyShape
+from ..errors import InputError
+from ..io import atomic_path
+from .representation import ABSOLUTE_DOF, VELOCITY_DOF, Normalizer, from_invariant, to_invariant, wrap_angle
+
+__all__ = ["Sequence", "load_sequences", "windows", "window_labels", "build_training_set", "training_set",
+           "train_sequences", "test_sequences", "load_joins", "join", "split_by_name", "split_random",
+           "INVARIANT_OFFSET"]
+
+#: invariant row t of a sequence describes pose frame t + INVARIANT_OFFSET
+INVARIANT_OFFSET = 1
+#: bump when the on-disk cache layout changes
+_CACHE_VERSION = "1"
+
+
+# --------------------------------------------------------------------------------------------------
+# sequences
+# --------------------------------------------------------------------------------------------------
+
+def _run_length(labels) -> tuple[tuple[str, int, int], ...]:
+    out = []
+    start = 0
+    for t in range(1, len(labels) + 1):
+        if t == len(labels) or labels[t] != labels[start]:
+            out.append((str(labels[start]), start, t))
+            start = t
+    return tuple(out)
+
+
+def _segments_to_frames(segments, label: str, T: int) -> list[str]:
+    """Per-frame labels: ``label`` everywhere, then each (label, start, stop) painted over in order (clipped)."""
+    lab = [label] * T
+    for seg_label, s0, s1 in segments:
+        s0, s1 = max(int(s0), 0), min(int(s1), T)
+        for t in range(s0, s1):
+            lab[t] = str(seg_label)
+    return lab
+
+
+@dataclass(frozen=True, eq=False)
+class Sequence:
+    """T global poses (T,40) with ground-truth markers (T,15,3) of one subject ``body``.
+
+    ``segments`` (label, start, stop) give per-frame activity labels; any frames they leave out
+    keep ``label``; they are stored normalised (sorted, contiguous, covering 0..T).
+    ``synthetic`` marks sequences made by :func:`join` rather than recorded.
+    """
+    name: str
+    label: str
+    fps: float
+    poses: np.ndarray
+    markers: np.ndarray
+    body: BodyShape
+    synthetic: bool = False
+    segments: tuple = ()
+    source: str = ""
+    residual_mm: float = float("nan")
+
+    def __post_init__(self):
+        poses = np.ascontiguousarray(self.poses, dtype=np.float64)
+        markers = np.ascontiguousarray(self.markers, dtype=np.float64)
+        if poses.ndim != 2 or poses.shape[1] != N_DOF or poses.shape[0] < 1:
+            raise ValueError(f"sequence {self.name!r}: poses must have shape (T>=1, {N_DOF}), got {poses.shape}")
+        if markers.shape != (poses.shape[0], N_MARKERS, 3):
+            raise ValueError(f"sequence {self.name!r}: markers must have shape ({poses.shape[0]}, {N_MARKERS}, 3), "
+                             f"got {markers.shape}")
+        object.__setattr__(self, "poses", poses)
+        object.__setattr__(self, "markers", markers)
+        object.__setattr__(self, "segments", _run_length(_segments_to_frames(self.segments, self.label, len(poses))))
+
+    @property
+    def n_frames(self) -> int:
+        return self.poses.shape[0]
+
+    @property
+    def frame_labels(self) -> np.ndarray:
+        """(T,) activity label of every pose frame."""
+        return np.array(_segments_to_frames(self.segments, self.label, self.n_frames), dtype=object)
+
+    @property
+    def labels(self) -> tuple[str, ...]:
+        """Distinct activity labels in order of first appearance."""
+        return tuple(dict.fromkeys(s[0] for s in self.segments))
+
+    def slice(self, start: int = 0, stop: int | None = None) -> "Sequence":
+        """Frames ``start:stop`` (segments shifted and clipped)."""
+        T = self.n_frames
+        stop = T if stop is None else stop
+        if not 0 <= start < stop <= T:
+            raise ValueError(f"sequence {self.name!r}: bad frame range {start}:{stop} of {T}")
+        segs = tuple((l, s0 - start, s1 - start) for l, s0, s1 in self.segments if s1 > start and s0 < stop)
+        return dataclasses.replace(self, poses=self.poses[start:stop].copy(), markers=self.markers[start:stop].copy(),
+                                   segments=segs)
+
+
+# --------------------------------------------------------------------------------------------------
+# loading takes
+# --------------------------------------------------------------------------------------------------
+
+def _file_stamp(path: str | None) -> str:
+    if path is None:
+        return "-"
+    st = os.stat(path)
+    return f"{path}|{st.st_size}|{st.st_mtime_ns}"
+
+
+def _code_stamp() -> str:
+    """Hash of the motion and body sources (readers, retargeting, body model), so that a disk cache
+    made by other code is not reused."""
+    h = hashlib.sha1(_CACHE_VERSION.encode())
+    pkg = Path(__file__).resolve().parent.parent
+    for p in sorted((pkg / "motion").glob("*.py")) + sorted((pkg / "body").glob("*.py")):
+        if p.name not in ("datasets.py", "representation.py", "settings.py"):
+            h.update(p.name.encode())
+            h.update(p.read_bytes())
+    return h.hexdigest()
+
+
+_BODY_FIELDS = tuple(f.name for f in dataclasses.fields(BodyShape))
+
+
+def _retargeted_to_arrays(ret) -> dict:
+    d = {"poses": np.asarray(ret.poses, dtype=np.float64), "markers": np.asarray(ret.markers, dtype=np.float64),
+         "fps": np.float64(ret.fps), "residual_mm": np.float64(getattr(ret, "residual_mm", np.nan)),
+         "name": np.str_(getattr(ret, "name", "") or "")}
+    for f in _BODY_FIELDS:
+        d["body_" + f] = np.asarray(getattr(ret.body, f), dtype=np.float64)
+    return d
+
+
+def _body_from_arrays(d) -> BodyShape:
+    kw = {f: np.array(d["body_" + f]) for f in _BODY_FIELDS}
+    kw["height"] = float(kw["height"])
+    return BodyShape(**kw)
+
+
+@functools.lru_cache(maxsize=128)
+def _load_take_memo(path: str, fps: float, skeleton: str | None, cache_dir: str | None) -> dict:
+    """Retargeted take as read-only arrays, memoised per process (key: path, fps, skeleton, cache folder)."""
+    cache_file = None
+    if cache_dir is not None:
+        key = hashlib.sha1("|".join([_file_stamp(path), repr(float(fps)), _file_stamp(skeleton),
+                                     _code_stamp()]).encode()).hexdigest()[:20]
+        cache_file = Path(cache_dir) / f"{Path(path).stem}-{float(fps):g}fps-{key}.npz"
+        if cache_file.is_file():
+            try:
+                with np.load(cache_file, allow_pickle=False) as z:
+                    d = {k: z[k] for k in z.files}
+                return _freeze(d)
+            except (OSError, ValueError, KeyError):
+                pass  # unreadable cache entry: rebuild it below
+    from .retarget import load_take  # lazy: the retargeting stack is heavy and optional for most tests
+    ret = load_take(path, fps, skeleton=skeleton, name=Path(path).stem)
+    d = _retargeted_to_arrays(ret)
+    if cache_file is not None:
+        cache_file.parent.mkdir(parents=True, exist_ok=True)
+        with atomic_path(cache_file) as tmp:
+            with open(tmp, "wb") as fh:
+                np.savez(fh, **d)
+    return _freeze(d)
+
+
+def _freeze(d: dict) -> dict:
+    for v in d.values():
+        if isinstance(v, np.ndarray):
+            v.setflags(write=False)
+    return d
+
+
+def load_sequences(specs, fps: float, cache_dir=None, where: str = "data") -> list[Sequence]:
+    """Retarget each :class:`~fasttrack.motion.settings.SequenceSpec` at ``fps`` and cut it to start:stop.
+
+    Takes are memoised per process on (path, fps, skeleton); with ``cache_dir`` they are also kept
+    on disk (keyed by file stamps and the retargeting code). ``where`` names the config key in errors.
+    """
+    out = []
+    for i, spec in enumerate(specs):
+        place = f"{where}[{i}]"
+        path = Path(spec.file)
+        if not path.is_file():
+            raise InputError(f"{path}: {place}.file: no such mocap file (check the path)")
+        skel = None if spec.skeleton is None else Path(spec.skeleton)
+        if skel is not None and not skel.is_file():
+            raise InputError(f"{skel}: {place}.skeleton: no such skeleton file (check the path)")
+        d = _load_take_memo(str(path.resolve()), float(fps), None if skel is None else str(skel.resolve()),
+                            None if cache_dir is None else str(Path(cache_dir).resolve()))
+        T = d["poses"].shape[0]
+        stop = T if spec.stop is None else int(spec.stop)
+        if spec.start >= T or stop > T:
+            raise InputError(f"{path}: {place}: frames {spec.start}:{stop} lie past the end of the take "
+                             f"({T} frames at {fps:g} fps); set start < {T} and stop <= {T} (or null)")
+        poses = np.array(d["poses"][spec.start:stop])
+        markers = np.array(d["markers"][spec.start:stop])
+        bad = np.flatnonzero(~(np.isfinite(poses).all(axis=1) & np.isfinite(markers).reshape(len(markers), -1).all(axis=1)))
+        if bad.size:
+            raise InputError(f"{path}: {place}: frame {spec.start + int(bad[0])}: retargeted pose or marker is NaN "
+                             f"(check the take's channels, or cut it with start/stop)")
+        segs = [(s.label, s.start - spec.start, (stop if s.stop is None else s.stop) - spec.start)
+                for s in spec.segments]
+        out.append(Sequence(name=spec.name or path.stem, label=spec.label, fps=float(d["fps"]), poses=poses,
+                            markers=markers, body=_body_from_arrays(d), synthetic=False, segments=tuple(segs),
+                            source=str(path), residual_mm=float(d["residual_mm"])))
+    return out
+
+
+def train_sequences(data, cache_dir=None) -> list[Sequence]:
+    """The ``data.train`` takes of a :class:`~fasttrack.motion.settings.DataSettings`."""
+    return load_sequences(data.train, data.fps, cache_dir if cache_dir is not None else data.cache, "data.train")
+
+
+def load_joins(join_specs, fps: float, blend: int, cache_dir=None) -> list[Sequence]:
+    """Synthetic sequences of ``data.join``: each spec's parts joined in order (``spec.blend`` or ``blend`` frames)."""
+    out = []
+    for i, js in enumerate(join_specs):
+        parts = load_sequences(js.parts, fps, cache_dir, f"data.join[{i}].parts")
+        b = blend if js.blend is None else js.blend
+        seq = parts[0]
+        for nxt in parts[1:]:
+            seq = join(seq, nxt, b, name=js.name)
+        out.append(seq)
+    return out
+
+
+def test_sequences(data, cache_dir=None) -> list[Sequence]:
+    """The ``data.test`` takes followed by the synthetic ``data.join`` sequences."""
+    cache_dir = cache_dir if cache_dir is not None else data.cache
+    return (load_sequences(data.test, data.fps, cache_dir, "data.test")
+            + load_joins(data.join, data.fps, data.blend, cache_dir))
+
+
+# --------------------------------------------------------------------------------------------------
+# training windows
+# --------------------------------------------------------------------------------------------------
+
+def windows(seqs_z, order: int) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """All order-N windows of a list of (L_i, D) arrays.
+
+    Returns X (n,D) = x_t, H (n,N·D) with ``H[:, k·D:(k+1)·D] = x_{t−1−k}``, and for each window
+    the sequence index and t (row of that sequence). Rows t = N..L_i−1 of each sequence; none
+    crosses a boundary; a sequence with L_i ≤ N gives none.
+    """
+    order = int(order)
+    if order < 1:
+        raise ValueError(f"windows: order must be >= 1, got {order}")
+    arrs = [np.asarray(z, dtype=np.float64) for z in seqs_z]
+    if any(a.ndim != 2 for a in arrs):
+        raise ValueError("windows: every sequence must be a 2-D (L, D) array")
+    D = arrs[0].shape[1] if arrs else N_DOF
+    if any(a.shape[1] != D for a in arrs):
+        raise ValueError(f"windows: all sequences must have the same width, got {[a.shape[1] for a in arrs]}")
+    X, H, si, ti = [], [], [], []
+    lags = 1 + np.arange(order)
+    for s, z in enumerate(arrs):
+        t = np.arange(order, z.shape[0])
+        if t.size == 0:
+            continue
+        X.append(z[t])
+        H.append(z[t[:, None] - lags[None, :]].reshape(t.size, order * D))
+        si.append(np.full(t.size, s, dtype=np.int64))
+        ti.append(t.astype(np.int64))
+    if not X:
+        return (np.zeros((0, D)), np.zeros((0, order * D)), np.zeros(0, np.int64), np.zeros(0, np.int64))
+    return (np.ascontiguousarray(np.concatenate(X)), np.ascontiguousarray(np.concatenate(H)),
+            np.concatenate(si), np.concatenate(ti))
+
+
+def window_labels(seqs: list[Sequence], seq_index, t_index, label_names=None,
+                  offset: int = INVARIANT_OFFSET) -> tuple[np.ndarray, tuple[str, ...]]:
+    """Integer label (n,) of each window's target frame and the label names.
+
+    The target of window (s, t) is pose frame ``t + offset`` of ``seqs[s]`` (offset 1 when the
+    windows were made from :func:`to_invariant` rows). ``label_names`` default: labels in order
+    of first appearance over the windows; a label missing from a given ``label_names`` is an error.
+    """
+    frame_labels = [s.frame_labels for s in seqs]
+    names = [frame_labels[s][t + offset] for s, t in zip(np.asarray(seq_index), np.asarray(t_index))]
+    if label_names is None:
+        label_names = tuple(dict.fromkeys(names))
+    label_names = tuple(label_names)
+    lookup = {n: i for i, n in enumerate(label_names)}
+    missing = sorted(set(names) - set(lookup))
+    if missing:
+        raise InputError(f"activity labels {missing} are not among the model's labels {list(label_names)}")
+    return np.array([lookup[n] for n in names], dtype=np.int64), label_names
+
+
+def build_training_set(seqs: list[Sequence], order: int, floor=None, where: str = "data.train"):
+    """(X, H, labels, label_names, normalizer) from sequences: invariant → fit z-scoring on all frames → windows."""
+    if not seqs:
+        raise InputError(f"{where}: no training sequences; list at least one take under {where}")
+    inv = [to_invariant(s.poses) for s in seqs]
+    if sum(len(v) for v in inv) == 0:
+        raise InputError(f"{where}: every training sequence has a single frame; velocities need at least 2")
+    norm = Normalizer.fit([v for v in inv if len(v)], floor=floor)
+    X, H, si, ti = windows([norm.encode(v) for v in inv], order)
+    if X.shape[0] == 0:
+        raise InputError(f"{where}: no training window of order {order}: every sequence has at most {order + 1} "
+                         f"frames; use longer takes (at least {order + 2} frames) or a lower model.order")
+    labels, names = window_labels(seqs, si, ti)
+    return X, H, labels, names, norm
+
+
+def training_set(cfg_data, order: int, cache_dir=None):
+    """What ``fasttrack train`` needs: load ``data.train``, then :func:`build_training_set`."""
+    return build_training_set(train_sequences(cfg_data, cache_dir), order)
+
+
+# --------------------------------------------------------------------------------------------------
+# synthetic joins
+# --------------------------------------------------------------------------------------------------
+
+def _same_body(a: BodyShape, b: BodyShape) -> bool:
+    return all(np.allclose(getattr(a, f), getattr(b, f), atol=1e-6, rtol=0) for f in _BODY_FIELDS)
+
+
+def _ground_move(points: np.ndarray, src: np.ndarray, dst: np.ndarray) -> np.ndarray:
+    """Move points (n,M,3) rigidly in the ground plane from root ground frames src to dst (n,40)."""
+    d = dst[:, ROOT_YAW] - src[:, ROOT_YAW]
+    c, s = np.cos(d)[:, None], np.sin(d)[:, None]
+    x = points[..., 0] - src[:, None, ROOT_XY[0]]
+    y = points[..., 1] - src[:, None, ROOT_XY[1]]
+    out = points.copy()
+    out[..., 0] = c * x - s * y + dst[:, None, ROOT_XY[0]]
+    out[..., 1] = s * x + c * y + dst[:, None, ROOT_XY[1]]
+    return out
+
+
+def join(a: Sequence, b: Sequence, blend: int, name: str | None = None) -> Sequence:
+    """``a`` followed by ``b`` moved on the ground to continue it, with a ``blend``-frame transition.
+
+    In invariant terms (representation module): the poses of ``a`` are kept; ``b``'s frames j
+    follow ``a``'s last pose by ``b``'s own steps (its step into frame 0 is taken as its first
+    step), so ``b``'s trajectory is moved rigidly (ground translation and heading) to continue
+    ``a``. For j < blend, with ``w_j = (j+1)/(blend+1)``, the step (forward, lateral, yaw rate)
+    is ``(1−w_j)·step_a,last + w_j·step_b,j`` and every absolute dim (height, pitch, roll, joint
+    angles) is ``b_j + (1−w_j)·(a_last − b_j)``, the difference taken along the shorter arc for
+    angles. Markers of ``b`` move with their root; during the blend they are
+    ``(1−w_j)·a_last + w_j·b_j``, each marker set first moved onto the new root.
+    """
+    name = name or f"{a.name}+{b.name}"
+    blend = int(blend)
+    if blend < 0:
+        raise InputError(f"join {name}: blend must be >= 0 frames, got {blend}")
+    for s in (a, b):
+        if s.n_frames < 2:
+            raise InputError(f"join {name}: sequence {s.name!r} has {s.n_frames} frame; joining needs at least 2")
+    if not np.isclose(a.fps, b.fps):
+        raise InputError(f"join {name}: {a.name!r} is at {a.fps:g} fps and {b.name!r} at {b.fps:g} fps; "
+                         f"load both at the same data.fps")
+    if not _same_body(a.body, b.body):
+        raise InputError(f"join {name}: {a.name!r} and {b.name!r} have different bodies (subjects); "
+                         f"join takes of one subject")
+    Ta, Tb = a.n_frames, b.n_frames
+    va = to_invariant(a.poses)
+    vb = to_invariant(b.poses)
+    vb_in = np.concatenate([vb[:1], vb])           # vb_in[j]: step into b_j; absolute dims = b_j
+    vb_in[0, ABSOLUTE_DOF] = b.poses[0, ABSOLUTE_DOF]
+    w = np.ones(Tb)
+    n = min(blend, Tb)
+    w[:n] = (np.arange(n) + 1.0) / (blend + 1.0)
+    a_last = a.poses[-1]
+    mix = vb_in.copy()
+    mix[:, VELOCITY_DOF] = (1.0 - w[:, None]) * va[-1, VELOCITY_DOF] + w[:, None] * vb_in[:, VELOCITY_DOF]
+    diff = a_last[None, :] - vb_in                 # towards a, per absolute dim
+    is_angle = np.isin(np.arange(N_DOF), ANGLE_DOF)
+    diff[:, is_angle] = wrap_angle(diff[:, is_angle])
+    mix[:, ABSOLUTE_DOF] = vb_in[:, ABSOLUTE_DOF] + (1.0 - w[:, None]) * diff[:, ABSOLUTE_DOF]
+    b_new = from_invariant(mix, a_last)[1:]
+    poses = np.concatenate([a.poses, b_new])
+    mb = _ground_move(b.markers, b.poses, b_new)
+    ma = _ground_move(np.broadcast_to(a.markers[-1], (Tb, N_MARKERS, 3)).copy(),
+                      np.broadcast_to(a_last, (Tb, N_DOF)), b_new)
+    markers = np.concatenate([a.markers, (1.0 - w[:, None, None]) * ma + w[:, None, None] * mb])
+    segments = tuple(a.segments) + tuple((l, s0 + Ta, s1 + Ta) for l, s0, s1 in b.segments)
+    residual = (Ta * a.residual_mm + Tb * b.residual_mm) / (Ta + Tb)
+    return Sequence(name=name, label=f"{a.label}+{b.label}", fps=a.fps, poses=poses, markers=markers, body=a.body,
+                    synthetic=True, segments=segments, source=f"{a.source}+{b.source}", residual_mm=residual)
+
+
+# --------------------------------------------------------------------------------------------------
+# splits
+# --------------------------------------------------------------------------------------------------
+
+def split_by_name(seqs: list[Sequence], held_out: Iterable[str]) -> tuple[list[Sequence], list[Sequence]]:
+    """(kept, held out) by sequence name, order preserved; an unknown name is an error."""
+    held_out = list(held_out)
+    names = [s.name for s in seqs]
+    unknown = [h for h in held_out if h not in names]
+    if unknown:
+        raise InputError(f"held-out sequences {unknown} are not loaded; known names: {names}")
+    hs = set(held_out)
+    return [s for s in seqs if s.name not in hs], [s for s in seqs if s.name in hs]
+
+
+def split_random(seqs: list[Sequence], test_fraction: float,
+                 rng: np.random.Generator) -> tuple[list[Sequence], list[Sequence]]:
+    """(train, test) holding out round(fraction·n) whole sequences drawn with ``rng`` (≥1 each side when n ≥ 2)."""
+    if not 0.0 <= test_fraction <= 1.0:
+        raise ValueError(f"test_fraction must lie in [0, 1], got {test_fraction}")
+    n = len(seqs)
+    k = int(round(test_fraction * n))
+    if n >= 2 and 0.0 < test_fraction < 1.0:
+        k = min(max(k, 1), n - 1)
+    test = set(rng.permutation(n)[:k].tolist())
+    return [s for i, s in enumerate(seqs) if i not in test], [s for i, s in enumerate(seqs) if i in test]

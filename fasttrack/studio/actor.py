@@ -1,0 +1,418 @@
+"""The studio's actor: solids built from the *source* mocap skeleton's own bones.
+
+The tracker's 15 cones are never used here (DESIGN §8): each bone of the source
+skeleton — spine pieces, clavicles, neck, upper and lower limbs, hands, fingers,
+feet, toes — becomes a tapered capsule, and an ellipsoidal pelvis, abdomen,
+chest, head and hair cap are added. Widths come from :data:`WIDTH_TABLE`
+(fractions of the subject's stature H, measured on the rest skeleton), keyed by
+bone *kind*; a bone's kind comes from :data:`BONE_KINDS` for the skeleton family
+(CMU BVH and ASF names) or, for other names, from keywords (:func:`bone_kind`).
+
+Solids (the renderer's input, :class:`Solids`), per frame f and solid s:
+
+* tapered capsule (kind 0) — the convex hull of the spheres (a, r_a) and (b, r_b)::
+
+      params[f, s] = (a_x, a_y, a_z, b_x, b_y, b_z, r_a, r_b, 0, 0, 0, 0)
+
+* ellipsoid (kind 1) — { p : |M (p − c)| ≤ 1 } with M = diag(1/σ) Aᵀ, A's columns
+  the unit axes and σ the semi-axes::
+
+      params[f, s] = (c_x, c_y, c_z, M_00, M_01, ..., M_22)
+
+World frame: Z up, millimetres. Bone convention: a segment runs from a joint to
+each child joint (or to its end site); it is named after the joint at its
+proximal end (BVH's rule, and an ASF reader that puts each bone's joint at the
+bone's start). Skeletons whose leaves carry no end sites are taken to name each
+segment after its distal joint instead.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..errors import InputError
+
+KIND_CAPSULE = 0
+KIND_ELLIPSOID = 1
+N_PARAMS = 12
+
+#: (r_proximal, r_distal) of each bone kind, fractions of stature H; None: no capsule (an ellipsoid stands in)
+WIDTH_TABLE = {
+    "pelvis": (0.058, 0.058),
+    "hip": (0.045, 0.045),
+    "thigh": (0.047, 0.032),
+    "shin": (0.032, 0.022),
+    "foot": (0.023, 0.019),
+    "toes": (0.018, 0.013),
+    "lower_spine": (0.060, 0.060),
+    "mid_spine": (0.060, 0.062),
+    "upper_spine": (0.062, 0.045),
+    "neck": (0.030, 0.028),
+    "head": None,
+    "clavicle": (0.036, 0.034),
+    "upper_arm": (0.028, 0.023),
+    "forearm": (0.022, 0.017),
+    "hand": (0.018, 0.017),
+    "fingers": (0.014, 0.010),
+    "thumb": (0.010, 0.008),
+}
+
+#: the clothing part (a field of ClothingSettings) that colours each kind; "arm_lower" follows the sleeves
+PART_OF_KIND = {
+    "pelvis": "trousers", "hip": "trousers", "thigh": "trousers", "shin": "trousers",
+    "foot": "shoes", "toes": "shoes",
+    "lower_spine": "shirt", "mid_spine": "shirt", "upper_spine": "shirt", "clavicle": "shirt",
+    "upper_arm": "shirt", "forearm": "arm_lower",
+    "neck": "skin", "head": "skin", "hand": "skin", "fingers": "skin", "thumb": "skin",
+}
+
+_CMU_BVH = {
+    "Hips": "pelvis", "LHipJoint": "hip", "RHipJoint": "hip",
+    "LeftUpLeg": "thigh", "RightUpLeg": "thigh", "LeftLeg": "shin", "RightLeg": "shin",
+    "LeftFoot": "foot", "RightFoot": "foot", "LeftToeBase": "toes", "RightToeBase": "toes",
+    "LowerBack": "lower_spine", "Spine": "mid_spine", "Spine1": "upper_spine",
+    "Neck": "neck", "Neck1": "neck", "Head": "head",
+    "LeftShoulder": "clavicle", "RightShoulder": "clavicle", "LeftArm": "upper_arm", "RightArm": "upper_arm",
+    "LeftForeArm": "forearm", "RightForeArm": "forearm", "LeftHand": "hand", "RightHand": "hand",
+    "LeftFingerBase": "hand", "RightFingerBase": "hand", "LeftHandIndex1": "fingers",
+    "RightHandIndex1": "fingers", "LThumb": "thumb", "RThumb": "thumb",
+}
+_CMU_ASF = {
+    "root": "pelvis", "lhipjoint": "hip", "rhipjoint": "hip", "lfemur": "thigh", "rfemur": "thigh",
+    "ltibia": "shin", "rtibia": "shin", "lfoot": "foot", "rfoot": "foot", "ltoes": "toes", "rtoes": "toes",
+    "lowerback": "lower_spine", "upperback": "mid_spine", "thorax": "upper_spine",
+    "lowerneck": "neck", "upperneck": "neck", "head": "head",
+    "lclavicle": "clavicle", "rclavicle": "clavicle", "lhumerus": "upper_arm", "rhumerus": "upper_arm",
+    "lradius": "forearm", "rradius": "forearm", "lwrist": "hand", "rwrist": "hand", "lhand": "hand",
+    "rhand": "hand", "lfingers": "fingers", "rfingers": "fingers", "lthumb": "thumb", "rthumb": "thumb",
+}
+#: bone name -> kind, per skeleton family (other families and unknown names: :func:`bone_kind` keywords)
+BONE_KINDS = {"cmu": {**_CMU_BVH, **_CMU_ASF}}
+
+# first keyword found (in this order) in the lower-cased name decides the kind
+_KEYWORDS = (
+    ("toe", "toes"), ("upleg", "thigh"), ("thigh", "thigh"), ("femur", "thigh"), ("calf", "shin"),
+    ("shin", "shin"), ("tibia", "shin"), ("knee", "shin"), ("foot", "foot"), ("ankle", "foot"),
+    ("forearm", "forearm"), ("lowerarm", "forearm"), ("radius", "forearm"), ("elbow", "forearm"),
+    ("upperarm", "upper_arm"), ("humerus", "upper_arm"), ("thumb", "thumb"), ("finger", "fingers"),
+    ("index", "fingers"), ("hand", "hand"), ("wrist", "hand"), ("clavicle", "clavicle"), ("collar", "clavicle"),
+    ("shoulder", "clavicle"), ("arm", "upper_arm"), ("leg", "shin"), ("neck", "neck"), ("head", "head"),
+    ("hipjoint", "hip"), ("chest", "upper_spine"), ("thorax", "upper_spine"), ("spine", "mid_spine"),
+    ("back", "lower_spine"), ("hips", "pelvis"), ("pelvis", "pelvis"), ("root", "pelvis"), ("hip", "hip"),
+)
+
+#: ellipsoid semi-axes (forward, lateral, up) as fractions of H, except where a landmark distance is used
+HEAD_SEMI = (0.058, 0.046, 0.068)
+HAIR_SEMI = (0.058, 0.049, 0.062)
+HAIR_SHIFT = (-0.012, 0.0, 0.013)        # hair-cap centre offset from the head centre (fwd, lat, up), × H
+PELVIS_FWD, PELVIS_UP, PELVIS_LAT_PAD = 0.062, 0.068, 0.045
+ABDOMEN_FWD, ABDOMEN_LAT = 0.058, 0.80   # lateral: fraction of the mean of pelvis and chest lateral semi-axes
+CHEST_FWD, CHEST_LAT = 0.066, 0.46       # lateral: fraction of the shoulder-joint distance
+CHEST_AT, CHEST_UP = 0.64, 0.38          # centre and vertical semi-axis along root → neck base, fraction of it
+ABDOMEN_AT, ABDOMEN_UP = 0.30, 0.30
+HEEL_EXTENSION = 0.18                    # the foot capsule starts this fraction of its length behind the ankle
+MIN_BONE_MM = 1.0                        # shorter segments (coincident joints) get no capsule
+
+
+@dataclass(frozen=True)
+class Solids:
+    """Actor solids over ``F`` frames (see the module docstring for ``params``)."""
+    kind: np.ndarray          # (S,) int64
+    params: np.ndarray        # (F, S, 12) float64
+    bounds: np.ndarray        # (F, S, 2, 3) axis-aligned box (min, max) of each solid, mm
+    albedo: np.ndarray        # (S, 3) RGB in [0, 1]
+    names: tuple[str, ...]
+    parts: tuple[str, ...]    # clothing part of each solid
+
+    @property
+    def n_frames(self) -> int:
+        return self.params.shape[0]
+
+    @property
+    def n_solids(self) -> int:
+        return self.params.shape[1]
+
+    def corners(self, f: int) -> np.ndarray:
+        """(S, 8, 3) corners of each solid's bounding box at frame ``f``."""
+        lo, hi = self.bounds[f, :, 0], self.bounds[f, :, 1]
+        sel = np.array([[i & 1, (i >> 1) & 1, (i >> 2) & 1] for i in range(8)], dtype=bool)
+        return np.where(sel[None], hi[:, None, :], lo[:, None, :])
+
+    def frames(self, index) -> "Solids":
+        """The solids at the frames ``index`` (slice or integer array)."""
+        return Solids(self.kind, np.ascontiguousarray(self.params[index]), np.ascontiguousarray(self.bounds[index]),
+                      self.albedo, self.names, self.parts)
+
+
+def _check_frames(a, name, ndim):
+    a = np.ascontiguousarray(np.asarray(a, dtype=np.float64))
+    if a.ndim != ndim:
+        raise ValueError(f"{name} must have {ndim} dimensions, got shape {a.shape}")
+    if not np.all(np.isfinite(a)):
+        raise InputError(f"actor: {name} holds NaN or inf values; check the source motion")
+    return a
+
+
+def capsules(ends, radii, albedo, names=None, parts=None) -> Solids:
+    """Tapered capsules from bone end points ``ends`` (F, B, 2, 3) and radii (B, 2) mm; albedo (B, 3)."""
+    ends = _check_frames(ends, "ends", 4)
+    F, B = ends.shape[:2]
+    radii = np.broadcast_to(np.asarray(radii, dtype=np.float64), (B, 2))
+    if np.any(radii <= 0):
+        raise ValueError("capsule radii must be positive")
+    params = np.zeros((F, B, N_PARAMS))
+    params[..., 0:3] = ends[:, :, 0]
+    params[..., 3:6] = ends[:, :, 1]
+    params[..., 6] = radii[:, 0]
+    params[..., 7] = radii[:, 1]
+    lo = np.minimum(ends[:, :, 0] - radii[None, :, 0:1], ends[:, :, 1] - radii[None, :, 1:2])
+    hi = np.maximum(ends[:, :, 0] + radii[None, :, 0:1], ends[:, :, 1] + radii[None, :, 1:2])
+    names = tuple(names) if names is not None else tuple(f"capsule{i}" for i in range(B))
+    parts = tuple(parts) if parts is not None else ("",) * B
+    return Solids(np.zeros(B, dtype=np.int64), params, np.ascontiguousarray(np.stack([lo, hi], axis=2)),
+                  np.ascontiguousarray(np.broadcast_to(np.asarray(albedo, dtype=np.float64), (B, 3))),
+                  names, parts)
+
+
+def ellipsoids(centres, axes, semi, albedo, names=None, parts=None) -> Solids:
+    """Ellipsoids: centres (F, E, 3), unit axes (F, E, 3, 3) as columns, semi-axes (E, 3) mm, albedo (E, 3)."""
+    centres = _check_frames(centres, "centres", 3)
+    axes = _check_frames(axes, "axes", 4)
+    F, E = centres.shape[:2]
+    semi = np.broadcast_to(np.asarray(semi, dtype=np.float64), (E, 3))
+    if np.any(semi <= 0):
+        raise ValueError("ellipsoid semi-axes must be positive")
+    M = np.swapaxes(axes, -1, -2) / semi[None, :, :, None]          # diag(1/σ) Aᵀ
+    params = np.zeros((F, E, N_PARAMS))
+    params[..., 0:3] = centres
+    params[..., 3:12] = M.reshape(F, E, 9)
+    half = np.sqrt(np.sum((axes * semi[None, :, None, :]) ** 2, axis=-1))   # |row i of A diag(σ)|
+    bounds = np.stack([centres - half, centres + half], axis=2)
+    names = tuple(names) if names is not None else tuple(f"ellipsoid{i}" for i in range(E))
+    parts = tuple(parts) if parts is not None else ("",) * E
+    return Solids(np.ones(E, dtype=np.int64), params, np.ascontiguousarray(bounds),
+                  np.ascontiguousarray(np.broadcast_to(np.asarray(albedo, dtype=np.float64), (E, 3))),
+                  names, parts)
+
+
+def concat(*parts: Solids) -> Solids:
+    """All solids of ``parts`` (same frame count), in order."""
+    F = {p.n_frames for p in parts}
+    if len(F) != 1:
+        raise ValueError(f"solids have different frame counts {sorted(F)}")
+    return Solids(np.concatenate([p.kind for p in parts]), np.ascontiguousarray(np.concatenate([p.params for p in parts], 1)),
+                  np.ascontiguousarray(np.concatenate([p.bounds for p in parts], 1)),
+                  np.ascontiguousarray(np.concatenate([p.albedo for p in parts])),
+                  sum((p.names for p in parts), ()), sum((p.parts for p in parts), ()))
+
+
+# ----------------------------------------------------------------------------------------------
+# the actor from a mocap skeleton
+# ----------------------------------------------------------------------------------------------
+
+def bone_kind(name: str, family: str = "cmu") -> str | None:
+    """The kind of the bone named ``name`` (a key of :data:`WIDTH_TABLE`), or None if unknown."""
+    table = BONE_KINDS.get(family, {})
+    if name in table:
+        return table[name]
+    low = name.split(":")[-1].lower().replace("_", "").replace(" ", "")
+    for key, kind in _KEYWORDS:
+        if key in low:
+            return kind
+    return None
+
+
+def _side(name: str) -> str:
+    low = name.split(":")[-1].lower()
+    if "left" in low:
+        return "l"
+    if "right" in low:
+        return "r"
+    return low[:1] if low[:1] in ("l", "r") else ""
+
+
+def _unit(v):
+    n = np.linalg.norm(v, axis=-1, keepdims=True)
+    return v / np.maximum(n, 1e-12)
+
+
+def _frame_axes(lateral, up):
+    """Orthonormal (F, 3, 3) axes [forward, lateral, up] as columns: up ⟂ lateral, forward = lateral × up."""
+    lat = _unit(lateral)
+    up = _unit(up - np.sum(up * lat, -1, keepdims=True) * lat)
+    fwd = np.cross(lat, up)
+    return np.stack([fwd, lat, up], axis=-1)
+
+
+@dataclass(frozen=True)
+class Segment:
+    parent: int        # joint index at the proximal end
+    child: int         # joint index at the distal end, or -1 for the end site of ``parent``
+    kind: str
+    name: str
+
+
+def skeleton_segments(skeleton) -> list[Segment]:
+    """The non-degenerate bones of ``skeleton`` with their kinds (see the module docstring)."""
+    names = tuple(skeleton.names)
+    parents = np.asarray(skeleton.parents)
+    offsets = np.asarray(skeleton.offsets, dtype=np.float64)
+    ends = np.asarray(getattr(skeleton, "end_sites", np.zeros_like(offsets)), dtype=np.float64)
+    family = getattr(skeleton, "family", "cmu")
+    J = len(names)
+    children = [[] for _ in range(J)]
+    for j in range(1, J):
+        children[int(parents[j])].append(j)
+    leaves = [j for j in range(J) if not children[j]]
+    by_start = sum(np.linalg.norm(ends[j]) > MIN_BONE_MM for j in leaves) * 2 >= len(leaves)
+    segs, seen = [], set()
+    for j in range(J):
+        p = int(parents[j])
+        if p < 0 or np.linalg.norm(offsets[j]) < MIN_BONE_MM:
+            continue
+        key = (p, tuple(np.round(offsets[j], 6)))
+        if key in seen:
+            continue
+        seen.add(key)
+        named = names[p] if by_start else names[j]
+        segs.append(Segment(p, j, bone_kind(named, family) or "", named))
+    for j in range(J):
+        if np.linalg.norm(ends[j]) >= MIN_BONE_MM:
+            segs.append(Segment(j, -1, bone_kind(names[j], family) or "", names[j]))
+    return segs
+
+
+def _colour(clothing, kind):
+    part = PART_OF_KIND.get(kind, "shirt")
+    if part == "arm_lower":
+        part = "skin" if clothing.sleeves == "short" else "shirt"
+    return part, tuple(getattr(clothing, part))
+
+
+def rest_positions(skeleton) -> tuple[np.ndarray, np.ndarray]:
+    """Rest joint positions (J, 3) (all rotations identity) and end-site positions (J, 3), mm."""
+    parents = np.asarray(skeleton.parents)
+    off = np.asarray(skeleton.offsets, dtype=np.float64)
+    P = np.zeros_like(off)
+    for j in range(len(parents)):
+        P[j] = off[j] + (P[parents[j]] if parents[j] >= 0 else 0.0)
+    ends = P + np.asarray(getattr(skeleton, "end_sites", np.zeros_like(off)), dtype=np.float64)
+    return P, ends
+
+
+def stature(skeleton) -> float:
+    """The rest skeleton's height (mm): vertical extent of joints and end sites."""
+    P, E = rest_positions(skeleton)
+    z = np.concatenate([P[:, 2], E[:, 2]])
+    H = float(z.max() - z.min())
+    if H <= 0:
+        raise InputError("actor: the source skeleton has zero height at rest; check its offsets")
+    return H
+
+
+def build_actor(skeleton, R, t, clothing, with_ellipsoids: bool = True) -> Solids:
+    """Solids of the actor for global joint rotations ``R`` (F, J, 3, 3) and positions ``t`` (F, J, 3) mm.
+
+    ``clothing`` is a :class:`~fasttrack.studio.settings.ClothingSettings`.
+    """
+    R = np.asarray(R, dtype=np.float64)
+    t = _check_frames(t, "joint positions", 3)
+    F, J = t.shape[:2]
+    if R.shape != (F, J, 3, 3):
+        raise ValueError(f"rotations must have shape {(F, J, 3, 3)}, got {R.shape}")
+    H = stature(skeleton)
+    ends_local = np.asarray(getattr(skeleton, "end_sites", np.zeros((J, 3))), dtype=np.float64)
+    segs = skeleton_segments(skeleton)
+    if not segs:
+        raise InputError("actor: the source skeleton has no bones longer than 1 mm")
+
+    def point(j, child):
+        return t[:, j] + np.einsum("fab,b->fa", R[:, j], ends_local[j]) if child < 0 else t[:, child]
+
+    cap_ends, cap_r, cap_col, cap_names, cap_parts = [], [], [], [], []
+    marks = {}
+    for sg in segs:
+        a, b = t[:, sg.parent], point(sg.parent, sg.child)
+        marks.setdefault((sg.kind, _side(sg.name)), (a, b, sg.parent))
+        widths = WIDTH_TABLE.get(sg.kind, (0.03, 0.025)) if sg.kind else (0.03, 0.025)
+        if widths is None:
+            continue
+        if sg.kind == "foot":
+            a = a - HEEL_EXTENSION * (b - a)
+        part, col = _colour(clothing, sg.kind)
+        cap_ends.append(np.stack([a, b], axis=1))
+        cap_r.append((widths[0] * H, widths[1] * H))
+        cap_col.append(col)
+        cap_names.append(f"{sg.name}:{sg.kind or 'bone'}")
+        cap_parts.append(part)
+    solids = capsules(np.stack(cap_ends, axis=1), np.array(cap_r), np.array(cap_col), cap_names, cap_parts)
+    if not with_ellipsoids:
+        return solids
+    ell = _torso_and_head(skeleton, R, t, marks, H, clothing)
+    return concat(solids, ell) if ell is not None else solids
+
+
+def _torso_and_head(skeleton, R, t, marks, H, clothing):
+    """Pelvis, abdomen, chest, head and hair ellipsoids from landmarks; None if the landmarks are missing."""
+    need = [("thigh", "l"), ("thigh", "r"), ("upper_arm", "l"), ("upper_arm", "r")]
+    if any(k not in marks for k in need):
+        return None
+    hip_l, hip_r = marks[("thigh", "l")][0], marks[("thigh", "r")][0]
+    sh_l, sh_r = marks[("upper_arm", "l")][0], marks[("upper_arm", "r")][0]
+    root = t[:, 0]
+    neck = next((v for k, v in marks.items() if k[0] == "neck"), None)
+    neck_base = neck[0] if neck is not None else 0.5 * (sh_l + sh_r)
+    spine = neck_base - root
+    Lt = np.linalg.norm(spine, axis=-1).mean()
+    cen, axs, semi, col, names, parts = [], [], [], [], [], []
+
+    def add(name, part, c, A, s):
+        cen.append(c)
+        axs.append(A)
+        semi.append(s)
+        col.append(tuple(getattr(clothing, part)))
+        names.append(name)
+        parts.append(part)
+
+    hip_mid = 0.5 * (hip_l + hip_r)
+    A_pel = _frame_axes(hip_l - hip_r, spine)
+    lat_pel = 0.5 * np.linalg.norm(hip_l - hip_r, axis=-1).mean() + PELVIS_LAT_PAD * H
+    add("pelvis", "trousers", 0.5 * (root + hip_mid), A_pel, (PELVIS_FWD * H, lat_pel, PELVIS_UP * H))
+    A_ch = _frame_axes(sh_l - sh_r, spine)
+    lat_ch = CHEST_LAT * np.linalg.norm(sh_l - sh_r, axis=-1).mean()
+    add("chest", "shirt", root + CHEST_AT * spine, A_ch, (CHEST_FWD * H, lat_ch, CHEST_UP * Lt))
+    A_ab = _frame_axes(A_pel[..., 1] + A_ch[..., 1], spine)
+    add("abdomen", "shirt", root + ABDOMEN_AT * spine, A_ab,
+        (ABDOMEN_FWD * H, ABDOMEN_LAT * 0.5 * (lat_pel + lat_ch), ABDOMEN_UP * Lt))
+    head = next((v for k, v in marks.items() if k[0] == "head"), None)
+    if head is not None:
+        base, top, hj = head
+        P_rest, _ = rest_positions(skeleton)
+        # forward at rest = lateral (left hip - right hip) x up; it turns with the head joint
+        lat_rest = P_rest[marks[("thigh", "l")][2]] - P_rest[marks[("thigh", "r")][2]]
+        lat_rest = lat_rest / max(np.linalg.norm(lat_rest), 1e-12)
+        fwd = np.einsum("fab,b->fa", R[:, hj], np.cross(lat_rest, (0.0, 0.0, 1.0)))
+        up = _unit(top - base)
+        A_h = _frame_axes(np.cross(up, fwd), up)
+        c_head = top - up * HEAD_SEMI[2] * H
+        add("head", "skin", c_head, A_h, tuple(s * H for s in HEAD_SEMI))
+        shift = np.einsum("fab,b->fa", A_h, np.asarray(HAIR_SHIFT) * H)
+        add("hair", "hair", c_head + shift, A_h, tuple(s * H for s in HAIR_SEMI))
+    return ellipsoids(np.stack(cen, 1), np.stack(axs, 1), np.array(semi), np.array(col), names, parts)
+
+
+def actor_from_clip(clip, clothing) -> Solids:
+    """The actor of a :class:`fasttrack.motion.skeleton.Clip` (all its frames)."""
+    R, t = clip.global_transforms()
+    return build_actor(clip.skeleton, R, t, clothing)
+
+
+def translated(solids: Solids, offset) -> Solids:
+    """``solids`` moved by ``offset`` (3,) mm."""
+    off = np.asarray(offset, dtype=np.float64)
+    params = solids.params.copy()
+    params[..., 0:3] += off
+    caps = solids.kind == KIND_CAPSULE
+    params[:, caps, 3:6] += off
+    return Solids(solids.kind, params, solids.bounds + off, solids.albedo, solids.names, solids.parts)

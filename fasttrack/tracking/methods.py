@@ -1,0 +1,36 @@
+"""Methods of an experiment: a named dynamics (baseline or a learned model) and its model settings.
+
+A config lists the methods to compare under ``methods:``::
+
+    methods:
+      - {name: baseline, dynamics: baseline}
+      - {name: crbm, dynamics: model, model: {components: 1, order: 1}}
+      - {name: imcrbm2l, dynamics: model, model: {components: 2, labelled: true}}
+
+``model`` holds overrides of the config's ``model:`` section for this method's
+prior; ``model_file`` points to an already trained ``model.h5`` instead.
+The same observations, particles and likelihood are used for every method.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Literal, Optional
+
+
+@dataclass(frozen=True)
+class MethodSpec:
+    name: str
+    dynamics: Literal["baseline", "model"] = "model"
+    model: dict[str, Any] = field(default_factory=dict)
+    model_file: Optional[Path] = None
+    filter: Optional[Literal["sir", "annealed"]] = None   # None: tracker.filter
+
+    def __post_init__(self):
+        if not self.name.replace("_", "").replace("-", "").isalnum():
+            raise ValueError(f"method name {self.name!r} must be letters, digits, '-' or '_'")
+        if self.dynamics == "baseline" and (self.model or self.model_file):
+            raise ValueError(f"method {self.name!r}: a baseline method takes no model or model_file")
+
+
+DEFAULT_METHODS = (MethodSpec("baseline", "baseline"), MethodSpec("crbm", "model"))

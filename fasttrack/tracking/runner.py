@@ -1,0 +1,556 @@
+"""The experiment runner: prepare once, run jobs (method × seed × cameras), collect a report.
+
+``fasttrack run CONFIG`` = :func:`prepare` → :func:`run_job` for every job of
+:func:`plan_jobs` → :func:`collect`; ``fasttrack sweep`` runs the same jobs in
+parallel processes. Every stage writes files under ``cfg.output`` and re-reads
+them, so a job needs nothing but the config and its :class:`Job`:
+
+    cfg.output/
+      models/<stamp>.h5            trained priors (reused while their settings' stamp matches)
+      take/                        the studio take (video, plates, calibration, truth.h5)
+      observations.h5              foreground masks and edge distance maps per frame and camera
+      jobs/<job.key>.h5            one tracked run: estimates, errors, ESS, component posterior, timings
+      results.h5, report.md, *.png, overlay_<method>_<camera>.avi
+"""
+from __future__ import annotations
+
+import dataclasses
+import sys
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+import h5py
+import numpy as np
+
+from .. import __version__
+from ..config import dump_config, from_dict, to_dict
+from ..errors import InputError
+from ..io import atomic_path
+from .methods import MethodSpec
+from .stamps import is_fresh, stamp, write_stamp
+
+JOB_FORMAT = 1
+
+
+def log(msg: str) -> None:
+    """Progress on stderr (stdout stays for results)."""
+    print(msg, file=sys.stderr, flush=True)
+
+
+# ----------------------------------------------------------------------------------------------
+# jobs
+# ----------------------------------------------------------------------------------------------
+
+@dataclass(frozen=True)
+class Job:
+    """One tracked run: a method of the config, a seed, and the cameras it sees."""
+    method: str
+    seed: int
+    cameras: tuple[str, ...]
+
+    @property
+    def key(self) -> str:
+        return f"{self.method}__{'-'.join(self.cameras)}__s{self.seed}"
+
+
+def methods_of(cfg) -> list[MethodSpec]:
+    """The config's methods, restricted to ``tracker.methods`` when that lists names."""
+    by_name = {m.name: m for m in cfg.methods}
+    if len(by_name) != len(cfg.methods):
+        raise InputError(f"{cfg.name}: methods: two methods share a name; give each a unique name")
+    wanted = cfg.tracker.methods or tuple(by_name)
+    for n in wanted:
+        if n not in by_name:
+            raise InputError(f"{cfg.name}: tracker.methods: {n!r} is not a method of the config "
+                             f"(methods: {', '.join(by_name)})")
+    return [by_name[n] for n in wanted]
+
+
+def method_by_name(cfg, name: str) -> MethodSpec:
+    for m in cfg.methods:
+        if m.name == name:
+            return m
+    raise InputError(f"{cfg.name}: no method named {name!r} (methods: {', '.join(m.name for m in cfg.methods)})")
+
+
+def camera_sets(cfg, rig_cameras: tuple[str, ...]) -> list[tuple[str, ...]]:
+    """The camera sets to track with: ``tracker.cameras`` (default: all), or each alone if monocular."""
+    cams = tuple(cfg.tracker.cameras) or tuple(rig_cameras)
+    for c in cams:
+        if c not in rig_cameras:
+            raise InputError(f"{cfg.name}: tracker.cameras: {c!r} is not a camera of the take "
+                             f"({', '.join(rig_cameras)})")
+    return [(c,) for c in cams] if cfg.tracker.monocular else [cams]
+
+
+def plan_jobs(cfg, rig_cameras: tuple[str, ...] | None = None) -> list[Job]:
+    """methods × runs (seeds seed_base + r) × camera sets, in a fixed order."""
+    if rig_cameras is None:
+        rig_cameras = rig_camera_names(cfg)
+    seeds = [cfg.evaluation.seed_base + r for r in range(cfg.evaluation.runs)]
+    return [Job(m.name, s, cams) for cams in camera_sets(cfg, rig_cameras) for m in methods_of(cfg) for s in seeds]
+
+
+def job_path(cfg, job: Job) -> Path:
+    return Path(cfg.output) / "jobs" / f"{job.key}.h5"
+
+
+# ----------------------------------------------------------------------------------------------
+# prepare: models, take, observations
+# ----------------------------------------------------------------------------------------------
+
+def model_settings(cfg, method: MethodSpec):
+    """The method's ModelSettings: the config's ``model:`` section with the method's overrides."""
+    from ..config import _merge
+    from ..models.settings import ModelSettings
+    data = _merge(to_dict(cfg.model), dict(method.model))
+    return from_dict(ModelSettings, data, file=str(cfg.name), keypath=f"methods[{method.name}].model")
+
+
+def model_path(cfg, ms) -> Path:
+    return Path(cfg.output) / "models" / f"{stamp(ms, cfg.data.train, cfg.data.fps)}.h5"
+
+
+def ensure_model(cfg, ms, progress=log) -> Path:
+    """Train (or reuse) the prior for ModelSettings ``ms`` on ``cfg.data.train``; returns model.h5's path."""
+    path = model_path(cfg, ms)
+    st = stamp(ms, cfg.data.train, cfg.data.fps)
+    if is_fresh(path, st):
+        progress(f"model {path.name}: reusing (K={ms.components}, order {ms.order})")
+        return path
+    from ..models.train import train_from_data
+    progress(f"model {path.name}: training K={ms.components}, order {ms.order}, H={ms.hidden}, "
+             f"{ms.epochs} epochs")
+    train_from_data(cfg, ms, path, progress=progress)
+    write_stamp(path, st)
+    return path
+
+
+def method_models(cfg, method: MethodSpec) -> tuple[Path | None, Path | None]:
+    """(model path, lower-order model path or None) for a model method; (None, None) for the baseline."""
+    if method.dynamics == "baseline":
+        return None, None
+    if method.model_file is not None:
+        if not Path(method.model_file).is_file():
+            raise InputError(f"{cfg.name}: methods[{method.name}].model_file: {method.model_file} does not exist")
+        from ..models.io import load_model
+        order = load_model(method.model_file).order
+        lower = None
+        if order > 1:
+            lower = model_path(cfg, dataclasses.replace(model_settings(cfg, MethodSpec(method.name)), order=1))
+        return Path(method.model_file), lower
+    ms = model_settings(cfg, method)
+    lower = model_path(cfg, dataclasses.replace(ms, order=1)) if ms.order > 1 else None
+    return model_path(cfg, ms), lower
+
+
+def take_dir(cfg) -> Path:
+    """The take folder: ``data.take`` (user video) or the studio render under ``cfg.output/take``."""
+    if getattr(cfg.data, "take", None):
+        return Path(cfg.data.take)
+    return Path(cfg.output) / "take"
+
+
+def take_stamp(cfg) -> str:
+    return stamp(cfg.studio, cfg.data.test, getattr(cfg.data, "join", None), cfg.data.fps)
+
+
+def ensure_take(cfg, progress=log) -> Path:
+    folder = take_dir(cfg)
+    if getattr(cfg.data, "take", None):
+        if not (folder / "rig.json").is_file():
+            raise InputError(f"{cfg.name}: data.take: {folder} is not a take folder (no rig.json); "
+                             f"render one with fasttrack render or lay out video/, background/, calibration/")
+        return folder
+    st = take_stamp(cfg)
+    if is_fresh(folder / "truth.h5", st):
+        progress(f"take {folder}: reusing")
+        return folder
+    from ..studio.take import render_take
+    progress(f"take {folder}: rendering")
+    render_take(cfg, folder, progress=progress)
+    write_stamp(folder / "truth.h5", st)
+    return folder
+
+
+def rig_camera_names(cfg) -> tuple[str, ...]:
+    from ..studio.take import load_take_folder
+    return tuple(c.name for c in load_take_folder(take_dir(cfg)).cameras)
+
+
+def observations_path(cfg) -> Path:
+    return Path(cfg.output) / "observations.h5"
+
+
+def ensure_observations(cfg, progress=log) -> Path:
+    """Background models from the plates, then per-frame FrameObservation arrays of every camera."""
+    from ..studio.take import load_take_folder
+    from ..vision.observe import ObservationSequence, background_models
+    path = observations_path(cfg)
+    folder = take_dir(cfg)
+    st = stamp(cfg.observe, take_stamp(cfg) if not getattr(cfg.data, "take", None) else str(folder))
+    if is_fresh(path, st):
+        progress(f"observations {path.name}: reusing")
+        return path
+    take = load_take_folder(folder)
+    cams = list(take.cameras)
+    models = background_models([take.plates[c.name] for c in cams], cams, cfg.observe)
+    seq = ObservationSequence([take.videos[c.name] for c in cams], models, cams, cfg.observe)
+    n = len(seq)
+    t0 = time.time()
+    with atomic_path(path) as tmp, h5py.File(tmp, "w") as f:
+        fg = dt = None
+        for t, obs in enumerate(seq):
+            if fg is None:
+                C, Hs, Ws = obs.fg.shape
+                kw = dict(chunks=(1, C, Hs, Ws), compression="gzip", compression_opts=1, shuffle=True)
+                fg = f.create_dataset("fg", (n, C, Hs, Ws), dtype=np.uint8, **kw)
+                dt = f.create_dataset("edge_dt", (n, C, Hs, Ws), dtype=np.float32, **kw)
+                f.attrs["cameras"] = [c.name for c in cams]
+                f.attrs["scale"] = float(cfg.observe.scale)
+            fg[t] = obs.fg
+            dt[t] = obs.edge_dt
+            if t % 20 == 0 or t == n - 1:
+                progress(f"observations: frame {t + 1}/{n} ({(time.time() - t0) / (t + 1) * 1e3:.0f} ms/frame)")
+    write_stamp(path, st)
+    return path
+
+
+@dataclass
+class Prepared:
+    take: Path
+    observations: Path
+    models: dict          # method name → (model path | None, lower path | None)
+
+
+def prepare(cfg, progress=log) -> Prepared:
+    """Everything jobs need, written under ``cfg.output``; idempotent (stamps decide reuse)."""
+    Path(cfg.output).mkdir(parents=True, exist_ok=True)
+    from ..io import write_text
+    write_text(Path(cfg.output) / "config.yaml", dump_config(cfg))
+    folder = ensure_take(cfg, progress)
+    obs = ensure_observations(cfg, progress)
+    models = {}
+    for m in methods_of(cfg):
+        path, lower = method_models(cfg, m)
+        if m.dynamics == "model" and m.model_file is None:
+            ms = model_settings(cfg, m)
+            ensure_model(cfg, ms, progress)
+            if lower is not None:
+                ensure_model(cfg, dataclasses.replace(ms, order=1), progress)
+        elif lower is not None:
+            ensure_model(cfg, dataclasses.replace(model_settings(cfg, MethodSpec(m.name)), order=1), progress)
+        models[m.name] = (path, lower)
+    return Prepared(folder, obs, models)
+
+
+# ----------------------------------------------------------------------------------------------
+# one job
+# ----------------------------------------------------------------------------------------------
+
+class StoredObservations:
+    """FrameObservation per frame for a subset of cameras, read from observations.h5."""
+
+    def __init__(self, path: Path, cameras, camera_names: tuple[str, ...]):
+        from ..vision.likelihood import FrameObservation
+        self._cls = FrameObservation
+        self.f = h5py.File(path, "r")
+        names = [str(n) for n in self.f.attrs["cameras"]]
+        missing = [c for c in camera_names if c not in names]
+        if missing:
+            raise InputError(f"{path}: no observations for cameras {missing}; delete the file to recompute")
+        self.index = [names.index(c) for c in camera_names]
+        scale = float(self.f.attrs["scale"])
+        by_name = {c.name: c for c in cameras}
+        self.cameras = tuple(by_name[c].scaled(scale) if scale != 1.0 else by_name[c] for c in camera_names)
+        self.n_frames = self.f["fg"].shape[0]
+
+    def __getitem__(self, t: int):
+        idx = self.index
+        fg = np.ascontiguousarray(self.f["fg"][t][idx])
+        dt = np.ascontiguousarray(self.f["edge_dt"][t][idx])
+        return self._cls(fg=fg, edge_dt=dt, cameras=self.cameras)
+
+    def close(self):
+        self.f.close()
+
+
+def make_dynamics(cfg, method: MethodSpec, models: tuple):
+    from .dynamics import BaselineDynamics
+    if method.dynamics == "baseline":
+        return BaselineDynamics(cfg.tracker.diffusion.std())
+    from ..models.io import load_model
+    from .prior_dynamics import PriorDynamics
+    path, lower = models
+    model = load_model(path)
+    low = load_model(lower) if lower is not None else None
+    return PriorDynamics(model, cfg.tracker.prior_diffusion.std(), cfg.tracker.gibbs_steps, cfg.tracker.tau, low)
+
+
+class Timer:
+    """Accumulated seconds per stage name."""
+
+    def __init__(self):
+        self.seconds: dict[str, float] = {}
+
+    def wrap(self, name, fn):
+        def timed(*a, **k):
+            t0 = time.perf_counter()
+            try:
+                return fn(*a, **k)
+            finally:
+                self.seconds[name] = self.seconds.get(name, 0.0) + time.perf_counter() - t0
+        return timed
+
+
+class TimedDynamics:
+    """A dynamics whose propagate/diffuse time is accumulated under 'predict'."""
+
+    def __init__(self, dyn, timer: Timer):
+        self.dyn = dyn
+        self.init = dyn.init
+        self.propagate = timer.wrap("predict", dyn.propagate)
+        self.diffuse = timer.wrap("predict", dyn.diffuse)
+        self.components = getattr(dyn, "components", 1)
+
+
+def track(cfg, method: MethodSpec, models: tuple, observations: StoredObservations, truth_poses: np.ndarray,
+          body, seed: int, frames: int | None = None, progress=None):
+    """Track frames 2 … T−1 from the first two true poses (paper §6 "Initialization").
+
+    Returns a dict of per-frame arrays (estimates (T',40), ess, posterior (T',K), frame index)
+    and the stage timings.
+    """
+    from ..body.kinematics import cones, forward_kinematics, validity
+    from ..vision.likelihood import log_likelihood
+    from .filters import make_filter, run_filter, weighted_counts
+    timer = Timer()
+    dyn = make_dynamics(cfg, method, models)
+    K = int(getattr(dyn, "components", 1))
+    tdyn = TimedDynamics(dyn, timer)
+    tracker = cfg.tracker if method.filter is None else dataclasses.replace(cfg.tracker, filter=method.filter)
+    filt = make_filter(tracker, tdyn)
+    T = min(observations.n_frames, truth_poses.shape[0])
+    if frames is not None:
+        T = min(T, int(frames))
+    if T < 3:
+        raise InputError(f"{cfg.name}: the take has {T} frames; tracking needs at least 3")
+    radii = np.ascontiguousarray(body.radii)
+    lik_settings = cfg.likelihood
+
+    def loglik_at(t):
+        obs = observations[t]
+
+        def loglik(poses):
+            t0 = time.perf_counter()
+            R, tt = forward_kinematics(poses, body)
+            c = cones(R, tt, body)
+            valid = validity(poses, body, c)
+            out = log_likelihood(c, radii, valid, obs, lik_settings)
+            timer.seconds["likelihood"] = timer.seconds.get("likelihood", 0.0) + time.perf_counter() - t0
+            return out
+        return loglik
+
+    frames_idx = np.arange(2, T)
+    posterior = np.zeros((len(frames_idx), K))
+    t_start = time.perf_counter()
+
+    def on_frame(i, s):
+        if "component" in s.weighted.state:
+            posterior[i] = weighted_counts(s.weighted.state["component"], s.weighted.weights.W, K)
+        else:
+            posterior[i, 0] = 1.0
+        if progress is not None and (i % 10 == 0 or i == len(frames_idx) - 1):
+            el = time.perf_counter() - t_start
+            progress(i + 1, len(frames_idx), el)
+
+    rng = np.random.default_rng([int(cfg.seed), int(seed)])
+    res = run_filter(filt, truth_poses[:2], cfg.tracker.particles, (loglik_at(t) for t in frames_idx), rng,
+                     on_frame=on_frame)
+    total = time.perf_counter() - t_start
+    timer.seconds["total"] = total
+    timer.seconds["resample_other"] = total - timer.seconds.get("predict", 0) - timer.seconds.get("likelihood", 0)
+    return dict(frames=frames_idx, estimates=res.estimates, ess=res.ess, posterior=posterior,
+                degenerate=res.degenerate), timer.seconds
+
+
+def load_truth(folder: Path):
+    from ..studio.take import load_take_folder
+    return load_take_folder(folder)
+
+
+def run_job(cfg, job: Job, threads: int = 0, progress=log) -> Path:
+    """Track one job and write ``jobs/<key>.h5`` atomically (skipped if it exists)."""
+    from .._jit import set_threads
+    from ..body.kinematics import pose_markers
+    from ..evaluation.metrics import marker_errors
+    out = job_path(cfg, job)
+    if out.exists():
+        return out
+    set_threads(threads or cfg.tracker.threads or cfg.threads)
+    method = method_by_name(cfg, job.method)
+    take = load_truth(take_dir(cfg))
+    models = method_models(cfg, method)
+    obs = StoredObservations(observations_path(cfg), take.cameras, job.cameras)
+    try:
+        def prog(done, total, el):
+            progress(f"  {job.key}: frame {done}/{total}  {el / done * 1e3:.0f} ms/frame  "
+                     f"eta {el / done * (total - done):.0f} s")
+        result, seconds = track(cfg, method, models, obs, take.poses, take.body, job.seed, cfg.tracker.frames, prog)
+    finally:
+        obs.close()
+    est_markers = pose_markers(result["estimates"], take.body)
+    truth_markers = take.markers[result["frames"]]
+    merr = marker_errors(est_markers, truth_markers)
+    with atomic_path(out) as tmp, h5py.File(tmp, "w") as f:
+        for k, v in result.items():
+            f[k] = v
+        f["markers"] = est_markers
+        f["marker_errors"] = merr
+        f["errors"] = merr.mean(axis=1)
+        for k, v in seconds.items():
+            f.attrs[f"seconds_{k}"] = v
+        f.attrs.update(method=job.method, seed=job.seed, cameras=list(job.cameras), key=job.key,
+                       format=JOB_FORMAT, version=__version__, particles=cfg.tracker.particles,
+                       config=dump_config(cfg))
+    progress(f"  {job.key}: mean error {merr.mean():.1f} mm, {seconds['total']:.1f} s")
+    return out
+
+
+# ----------------------------------------------------------------------------------------------
+# collect
+# ----------------------------------------------------------------------------------------------
+
+def read_job(path: Path) -> dict:
+    with h5py.File(path, "r") as f:
+        if f.attrs.get("format") != JOB_FORMAT:
+            raise InputError(f"{path}: not a fasttrack job file of format {JOB_FORMAT}; delete it to rerun the job")
+        d = {k: f[k][()] for k in f.keys()}
+        d.update({k: (v.tolist() if hasattr(v, "tolist") else v) for k, v in f.attrs.items()})
+    return d
+
+
+def _segments_of(take, frames: np.ndarray) -> list[tuple[str, int, int]]:
+    """Activity segments of the take, re-indexed to tracked frames (frame index − frames[0])."""
+    segs = []
+    off = int(frames[0])
+    for label, a, b in getattr(take, "segments", ()) or ():
+        a2, b2 = max(int(a) - off, 0), min(int(b) - off, len(frames))
+        if b2 > a2:
+            segs.append((str(label), a2, b2))
+    return segs if len(segs) > 1 else []
+
+
+def collect(cfg, paths, progress=log, overlay: bool = True) -> Path:
+    """Gather job files into results.h5, report.md, PNG plots and overlay videos; returns report.md."""
+    from ..evaluation.metrics import MethodErrors
+    from ..evaluation.plots import plot_component_posterior, plot_frame_errors, plot_per_camera
+    from ..evaluation.report import write_report
+    out = Path(cfg.output)
+    jobs = [read_job(Path(p)) for p in paths]
+    if not jobs:
+        raise InputError(f"{cfg.name}: no finished jobs under {out / 'jobs'}; run the jobs first")
+    take = load_truth(take_dir(cfg))
+    groups: dict[tuple, list[dict]] = {}
+    for j in jobs:
+        groups.setdefault((tuple(j["cameras"]), j["method"]), []).append(j)
+    order = [m.name for m in cfg.methods]
+    keys = sorted(groups, key=lambda k: (k[0], order.index(k[1]) if k[1] in order else 99))
+    camsets = sorted({k[0] for k in keys})
+    mono = len(camsets) > 1
+    frames = jobs[0]["frames"]
+    T = min(len(j["frames"]) for j in jobs)
+    errors, per_cam = [], {}
+    for cams, meth in keys:
+        runs = sorted(groups[(cams, meth)], key=lambda j: j["seed"])
+        name = f"{meth} @ {'+'.join(cams)}" if mono else meth
+        me = MethodErrors(name, np.stack([j["marker_errors"][:T] for j in runs]))
+        errors.append(me)
+        per_cam.setdefault("+".join(cams), []).append(MethodErrors(meth, me.marker))
+    segments = _segments_of(take, frames[:T])
+    figures = []
+    fig = plot_frame_errors(out / "errors.png", errors if not mono else errors[:0] or errors, segments,
+                            title=f"{cfg.name}: 15-marker error per frame", frame_offset=int(frames[0]))
+    figures.append(("Error per frame (mean ± 1 std over runs)", fig.name))
+    if mono:
+        fig = plot_per_camera(out / "errors_per_camera.png", per_cam, title=f"{cfg.name}: monocular",
+                              frame_offset=int(frames[0]))
+        figures.append(("Monocular: error per frame per camera", fig.name))
+    for cams, meth in keys:
+        runs = groups[(cams, meth)]
+        post = np.mean([j["posterior"][:T] for j in runs], axis=0)
+        if post.shape[1] > 1:
+            labels = None
+            mp = method_models(cfg, method_by_name(cfg, meth))[0]
+            if mp is not None:
+                from ..models.io import load_model
+                lab = tuple(load_model(mp).labels or ())
+                labels = list(lab) if len(lab) == post.shape[1] else None
+            fig = plot_component_posterior(out / f"posterior_{meth}_{'-'.join(cams)}.png", post, labels,
+                                           title=f"{meth}: component posterior ({len(runs)} runs)",
+                                           frame_offset=int(frames[0]), kind="area" if post.shape[1] <= 3 else "heat")
+            figures.append((f"{meth}: component posterior over frames", fig.name))
+    timing = []
+    for cams, meth in keys:
+        runs = groups[(cams, meth)]
+        n = np.mean([len(j["frames"]) for j in runs])
+        s = {k: np.median([j.get(f"seconds_{k}", np.nan) for j in runs]) for k in ("predict", "likelihood",
+                                                                                   "resample_other", "total")}
+        timing.append(f"- {meth} @ {'+'.join(cams)}: {n / s['total']:.2f} frames/s "
+                      f"(per frame: predict {s['predict'] / n * 1e3:.0f} ms, likelihood "
+                      f"{s['likelihood'] / n * 1e3:.0f} ms, resampling+rest {s['resample_other'] / n * 1e3:.0f} ms)")
+    notes = [f"Take: {take_dir(cfg)} ({len(take.poses)} frames at {take.fps:g} fps; tracked frames "
+             f"{int(frames[0])}..{int(frames[T - 1])}); {cfg.tracker.particles} particles; "
+             f"filter {cfg.tracker.filter}.", "Speed (median over runs):"] + timing
+    if getattr(take, "synthetic", False):
+        notes.insert(0, "The test sequence is a synthetic join of two takes with a short blend (flagged as joined).")
+    report = write_report(out / "report.md", errors, title=f"{cfg.name}", segments=segments,
+                          lost_mm=cfg.evaluation.lost_mm, lost_frames=cfg.evaluation.lost_frames,
+                          notes=notes, figures=figures, config_text=dump_config(cfg))
+    with atomic_path(out / "results.h5") as tmp, h5py.File(tmp, "w") as f:
+        f.attrs["config"] = dump_config(cfg)
+        f.attrs["version"] = __version__
+        f["truth_markers"] = take.markers[frames[:T]]
+        f["frames"] = frames[:T]
+        for j in jobs:
+            g = f.create_group(j["key"])
+            for k in ("estimates", "markers", "errors", "marker_errors", "ess", "posterior"):
+                g[k] = j[k][:T]
+            for k in ("method", "seed", "cameras"):
+                g.attrs[k] = j[k]
+            g.attrs["seconds_total"] = j.get("seconds_total", np.nan)
+    if overlay:
+        write_overlays(cfg, take, groups, keys, frames[:T], progress)
+    progress(f"report: {report}")
+    return report
+
+
+def write_overlays(cfg, take, groups, keys, frames, progress=log):
+    """Overlay video of the first run of each method on the first camera of its set."""
+    from ..vision.overlay import write_overlay_video
+    by_name = {c.name: c for c in take.cameras}
+    for cams, meth in keys:
+        j = sorted(groups[(cams, meth)], key=lambda j: j["seed"])[0]
+        cam = by_name[cams[0]]
+        path = Path(cfg.output) / f"overlay_{meth}_{cam.name}.avi"
+        write_overlay_video(path, take.videos[cam.name], j["estimates"][:len(frames)], take.body, cam, take.fps,
+                            truth=take.markers[frames], start=int(frames[0]))
+        progress(f"overlay: {path}")
+
+
+def finished_jobs(cfg, jobs) -> list[Path]:
+    return [job_path(cfg, j) for j in jobs if job_path(cfg, j).exists()]
+
+
+def run_all(cfg, progress=log) -> Path:
+    """prepare → every job in turn → collect (the ``fasttrack run`` job). Ctrl-C keeps finished jobs."""
+    prepare(cfg, progress)
+    jobs = plan_jobs(cfg)
+    t0 = time.time()
+    for i, job in enumerate(jobs):
+        progress(f"job {i + 1}/{len(jobs)}: {job.key}")
+        run_job(cfg, job, progress=progress)
+        el = time.time() - t0
+        progress(f"job {i + 1}/{len(jobs)} done; elapsed {el:.0f} s, eta {el / (i + 1) * (len(jobs) - i - 1):.0f} s")
+    return collect(cfg, finished_jobs(cfg, jobs), progress)

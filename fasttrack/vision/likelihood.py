@@ -1,0 +1,253 @@
+"""The image likelihood p(y | x) of a pose's cones against one frame's observations (paper §5.2).
+
+Notation. Camera c, particle p: S = the union of the particle's projected cone outlines
+(:mod:`fasttrack.vision.outline`, rasterised by the rule of :mod:`fasttrack.vision.raster`), F = the
+observed foreground, both at the observation resolution; dt = the observed edge distance transform.
+
+    E_sil  = |S∧¬F| / |S|                               (1 when |S| = 0)
+    E_bi   = ½ |S∧¬F| / |S| + ½ |F∧¬S| / |F|             (the F part is 0 when |F| = 0)
+    E_edge = (1/K_c) Σ_k min(dt(q_k), d_max)² / d_max²   over the K_c points q_k sampled along the
+             long sides of all the particle's outlines (nearest pixel; a point outside the image
+             costs 1; no points: 1)
+
+    log p(y | x) = −(1/σ²) Σ_c [ w_sil E_sil + w_bi E_bi + w_edge E_edge ]
+
+An invalid pose (``valid`` False) gets −inf. A particle with a cone not in front of camera c
+(a sample at z_c ≤ NEAR_PLANE_MM) gets E = 1 for every term in that camera.
+
+One kernel call (:func:`likelihood_kernel`) scores all particles over all cameras, parallel over
+chunks of particles, each chunk owning its scratch rows: per camera it builds the 15 outlines,
+their bounding box, then (if the box meets the foreground's bounding box; otherwise |S∧F| = 0)
+the union's span counts against the row prefix sums of F, and the chamfer sum over the long
+sides. Results do not depend on the thread count.
+
+:class:`FrameObservation` caches, per frame, what the kernel reads: packed cameras, prefix sums,
+|F| and the foreground's bounding box per camera, and the chamfer cost table for a given d_max.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import NamedTuple
+
+import numpy as np
+from numba import prange
+
+from .._jit import pjit
+from ..errors import InputError
+from .camera import Camera
+from .outline import check_cones, cone_hull, ellipse_table, long_sides
+from .project import pack_cameras
+from .raster import count_spans, foreground_prefix, new_scratch, polygon_spans
+from .settings import CHUNK, LikelihoodSettings
+
+
+class PreparedObservation(NamedTuple):
+    """Kernel inputs derived from a FrameObservation (see :meth:`FrameObservation.prepared`)."""
+    cams: np.ndarray      # (C, N_CAM) packed cameras
+    prefix: np.ndarray    # (C, H, W+1) int32 row prefix sums of F
+    f_count: np.ndarray   # (C,) int64 |F|
+    f_box: np.ndarray     # (C, 4) float64 (x0, x1, y0, y1) inclusive pixel bounds of F (empty: x0 > x1)
+    cost: np.ndarray      # (C, H, W) float64 min(dt, d_max)² / d_max²
+
+
+@dataclass(eq=False)
+class FrameObservation:
+    """One frame, all cameras, at one scale.
+
+    fg (C, Hs, Ws) uint8, 1 = foreground; edge_dt (C, Hs, Ws) float32, distance in pixels (at this
+    scale) to the nearest edge, truncated; cameras already scaled to (Ws, Hs).
+    """
+    fg: np.ndarray
+    edge_dt: np.ndarray
+    cameras: tuple
+    _cache: dict = field(default_factory=dict, init=False, repr=False)
+
+    def __post_init__(self):
+        fg = np.asarray(self.fg)
+        dt = np.asarray(self.edge_dt)
+        self.cameras = tuple(self.cameras)
+        if fg.ndim == 2:
+            fg = fg[None]
+        if dt.ndim == 2:
+            dt = dt[None]
+        if fg.ndim != 3 or dt.shape != fg.shape:
+            raise InputError(f"observation: fg {fg.shape} and edge_dt {dt.shape} must both be (C, H, W)")
+        if len(self.cameras) != fg.shape[0]:
+            raise InputError(f"observation: {fg.shape[0]} image(s) but {len(self.cameras)} camera(s)")
+        for cam in self.cameras:
+            if not isinstance(cam, Camera):
+                raise InputError(f"observation: cameras must be Camera objects, got {type(cam).__name__}")
+            if (cam.width, cam.height) != (fg.shape[2], fg.shape[1]):
+                raise InputError(f"observation: camera {cam.name} is {cam.width}x{cam.height} but the images "
+                                 f"are {fg.shape[2]}x{fg.shape[1]}; pass cameras scaled with Camera.scaled")
+        if np.issubdtype(dt.dtype, np.floating) and np.isnan(dt).any():
+            raise InputError("observation: edge_dt contains NaN")
+        self.fg = np.ascontiguousarray(fg != 0, dtype=np.uint8) if fg.dtype != np.uint8 else np.ascontiguousarray(fg)
+        self.edge_dt = np.ascontiguousarray(dt, dtype=np.float32)
+
+    @property
+    def shape(self) -> tuple[int, int, int]:
+        """(C, H, W)."""
+        return self.fg.shape
+
+    def prepared(self, d_max: float) -> PreparedObservation:
+        """Kernel inputs for chamfer truncation ``d_max`` (computed once per observation and d_max)."""
+        base = self._cache.get("base")
+        if base is None:
+            F = self.fg != 0
+            prefix = foreground_prefix(F)
+            f_count = prefix[:, :, -1].sum(axis=1).astype(np.int64)
+            box = np.empty((F.shape[0], 4))
+            for c in range(F.shape[0]):
+                cols = np.flatnonzero(F[c].any(axis=0))
+                rows = np.flatnonzero(F[c].any(axis=1))
+                box[c] = (cols[0], cols[-1], rows[0], rows[-1]) if cols.size else (1.0, 0.0, 1.0, 0.0)
+            base = (pack_cameras(self.cameras), prefix, f_count, box)
+            self._cache["base"] = base
+        key = ("cost", float(d_max))
+        cost = self._cache.get(key)
+        if cost is None:
+            d = np.minimum(self.edge_dt.astype(np.float64), float(d_max))
+            cost = np.ascontiguousarray((d * d) / (float(d_max) * float(d_max)))
+            self._cache = {k: v for k, v in self._cache.items() if k == "base"}   # one d_max at a time
+            self._cache[key] = cost
+        return PreparedObservation(base[0], base[1], base[2], base[3], cost)
+
+
+@pjit
+def likelihood_kernel(cones, radii, valid, cams, prefix, f_count, f_box, cost, cosp, sinp, K, weights,
+                      inv_s2, need_sil, need_edge, energies, logp):
+    """Score cones (P,S,4,3) in all cameras → energies (P,C,3) = (E_sil, E_bi, E_edge), logp (P,).
+
+    Parallel over chunks of CHUNK particles (module docstring); invalid particles get −inf and NaN.
+    """
+    P = cones.shape[0]
+    S = cones.shape[1]
+    C = cams.shape[0]
+    H = cost.shape[1]
+    W = cost.shape[2]
+    M = cosp.shape[0]
+    n_chunks = (P + CHUNK - 1) // CHUNK
+    for ch in prange(n_chunks):
+        px = np.empty(2 * M)
+        py = np.empty(2 * M)
+        order = np.empty(2 * M, dtype=np.int64)
+        hx = np.empty((S, 2 * M + 1))
+        hy = np.empty((S, 2 * M + 1))
+        hidx = np.empty((S, 2 * M + 1), dtype=np.int64)
+        nv = np.zeros(S, dtype=np.int64)
+        sides = np.zeros((2, 4))
+        xl, xr, sa, sb, cnt = new_scratch(H, S, 2 * M)
+        for p in range(ch * CHUNK, min(P, (ch + 1) * CHUNK)):
+            if not valid[p]:
+                logp[p] = -np.inf
+                for c in range(C):
+                    for t in range(3):
+                        energies[p, c, t] = np.nan
+                continue
+            total = 0.0
+            for c in range(C):
+                cam = cams[c]
+                behind = False
+                bx0 = np.inf
+                bx1 = -np.inf
+                by0 = np.inf
+                by1 = -np.inf
+                for s in range(S):
+                    n = cone_hull(cones[p, s], radii[s], cam, cosp, sinp, px, py, order, hx[s], hy[s], hidx[s])
+                    if n < 0:
+                        behind = True
+                        break
+                    nv[s] = n
+                    for i in range(n):
+                        x = hx[s, i]
+                        y = hy[s, i]
+                        bx0 = min(bx0, x)
+                        bx1 = max(bx1, x)
+                        by0 = min(by0, y)
+                        by1 = max(by1, y)
+                e_sil = 1.0
+                e_bi = 1.0
+                e_edge = 1.0
+                if not behind:
+                    fc = f_count[c]
+                    # |S∧F| = 0 (E_sil = 1) unless the particle's box meets the foreground's box
+                    e_bi = 1.0 if fc > 0 else 0.5
+                    disjoint = (bx1 <= f_box[c, 0] or bx0 > f_box[c, 1] or by1 <= f_box[c, 2]
+                                or by0 > f_box[c, 3])
+                    if need_sil and fc > 0 and not disjoint:
+                        r0 = H
+                        r1 = 0
+                        for s in range(S):
+                            a, b = polygon_spans(hx[s], hy[s], nv[s], W, H, xl, xr, sa, sb, cnt)
+                            if a < b:
+                                r0 = min(r0, a)
+                                r1 = max(r1, b)
+                        tot, sf = count_spans(sa, sb, cnt, r0, r1, prefix[c])
+                        e_sil = (tot - sf) / tot if tot > 0 else 1.0
+                        e_bi = 0.5 * e_sil + 0.5 * (fc - sf) / fc
+                    if need_edge:
+                        acc = 0.0
+                        m = 0
+                        for s in range(S):
+                            ns = long_sides(hx[s], hy[s], hidx[s], nv[s], M, sides)
+                            for q in range(ns):
+                                x0 = sides[q, 0]
+                                y0 = sides[q, 1]
+                                dx = sides[q, 2] - x0
+                                dy = sides[q, 3] - y0
+                                for k in range(K):
+                                    t = (k + 0.5) / K
+                                    ix = math.floor(x0 + t * dx + 0.5)
+                                    iy = math.floor(y0 + t * dy + 0.5)
+                                    if ix >= 0 and ix < W and iy >= 0 and iy < H:
+                                        acc += cost[c, iy, ix]
+                                    else:
+                                        acc += 1.0
+                                    m += 1
+                        if m > 0:
+                            e_edge = acc / m
+                energies[p, c, 0] = e_sil
+                energies[p, c, 1] = e_bi
+                energies[p, c, 2] = e_edge
+                total += weights[0] * e_sil + weights[1] * e_bi + weights[2] * e_edge
+            logp[p] = -inv_s2 * total
+
+
+def _run(cones, radii, valid, obs: FrameObservation, settings: LikelihoodSettings, need_sil: bool,
+         need_edge: bool) -> tuple[np.ndarray, np.ndarray]:
+    if not isinstance(obs, FrameObservation):
+        raise InputError(f"likelihood: expected a FrameObservation, got {type(obs).__name__}")
+    c, r = check_cones(cones, radii)
+    P = c.shape[0]
+    if valid is None:
+        v = np.ones(P, dtype=np.bool_)
+    else:
+        v = np.ascontiguousarray(np.asarray(valid, dtype=np.bool_))
+        if v.shape != (P,):
+            raise InputError(f"valid: expected shape ({P},), got {v.shape}")
+    prep = obs.prepared(settings.d_max)
+    cosp, sinp = ellipse_table(settings.ellipse_samples)
+    energies = np.empty((P, len(obs.cameras), 3))
+    logp = np.empty(P)
+    likelihood_kernel(c, r, v, prep.cams, prep.prefix, prep.f_count, prep.f_box, prep.cost, cosp, sinp,
+                      int(settings.edge_samples), np.array(settings.weights, dtype=np.float64),
+                      1.0 / float(settings.sigma) ** 2, bool(need_sil), bool(need_edge), energies, logp)
+    return logp, energies
+
+
+def log_likelihood(cones, radii, valid, obs: FrameObservation, settings: LikelihoodSettings) -> np.ndarray:
+    """log p(y | x) (P,) float64 of cones (P,15,4,3) with radii (15,4); −inf where ``valid`` is False.
+
+    Terms with weight 0 are not computed.
+    """
+    w = settings.weights
+    logp, _ = _run(cones, radii, valid, obs, settings, need_sil=(w[0] > 0 or w[1] > 0), need_edge=w[2] > 0)
+    return logp
+
+
+def likelihood_energies(cones, radii, valid, obs: FrameObservation,
+                        settings: LikelihoodSettings) -> tuple[np.ndarray, np.ndarray]:
+    """(log p (P,), energies (P, C, 3) = (E_sil, E_bi, E_edge)); every term computed, NaN where invalid."""
+    return _run(cones, radii, valid, obs, settings, need_sil=True, need_edge=True)
