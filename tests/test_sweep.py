@@ -201,6 +201,14 @@ def test_dask_backend_without_a_scheduler_starts_a_local_cluster(fake):
     assert len({attrs(p)["pid"] for p in job_files(out).values()} - {os.getpid()}) == 1
 
 
+def test_unreachable_scheduler_is_a_one_line_error(fake, monkeypatch):
+    pytest.importorskip("dask.distributed")
+    cfg, _ = fake
+    monkeypatch.setattr(sweep, "DASK_CONNECT_TIMEOUT", 1.0)
+    with pytest.raises(InputError, match=r"--scheduler tcp://127.0.0.1:9: cannot connect to the Dask scheduler"):
+        sweep.run_sweep(cfg, scheduler="tcp://127.0.0.1:9", stream=io.StringIO())
+
+
 def test_progress_lines_count_skipped_jobs_and_estimate_time_left():
     t = [100.0]
     buf = io.StringIO()
@@ -257,3 +265,40 @@ def test_ctrl_c_stops_the_workers_keeps_whole_files_and_rerun_does_the_rest(fake
     assert sorted(res.skipped) == sorted(first) and sorted(res.computed) == sorted(set(KEYS) - set(first))
     assert sorted(job_files(out)) == KEYS
     assert temporaries(out) == []
+
+
+def _real_pipeline_config() -> Path:
+    """configs/tiny.yaml, when it and every stage the real runner calls are there."""
+    tiny = Path(__file__).resolve().parents[1] / "configs" / "tiny.yaml"
+    if not tiny.is_file():
+        pytest.skip("configs/tiny.yaml is not there yet")
+    for mod in ("fasttrack.tracking.runner", "fasttrack.studio.take", "fasttrack.models.train",
+                "fasttrack.models.io"):
+        pytest.importorskip(mod)
+    return tiny
+
+
+def test_miniature_real_sweep_resumes_only_the_deleted_job(tmp_path):
+    """The real runner on configs/tiny.yaml: two methods × two seeds, a few frames, 2 workers."""
+    from fasttrack.config import load_config
+    tiny = _real_pipeline_config()
+    methods = [m.name for m in load_config(tiny).methods][:2]
+    overrides = {"output": str(tmp_path / "out"), "evaluation": {"runs": 2},
+                 "tracker": {"frames": 5, "methods": methods}}
+    err = io.StringIO()
+    res = sweep.run_sweep(tiny, workers=2, overrides=overrides, stream=err)
+    assert res.failed == {} and len(res.computed) == 4 and res.report.is_file(), err.getvalue()
+    files = job_files(tmp_path / "out")
+    assert len(files) == 4 and {k.split("__")[0] for k in files} == set(methods)
+    with h5py.File(tmp_path / "out" / "results.h5", "r") as f:
+        assert sorted(k for k in f.keys() if isinstance(f[k], h5py.Group)) == sorted(files)
+    victim = sorted(files)[-1]
+    with h5py.File(files[victim], "r") as f:
+        errors_before = f["errors"][()]
+    mtimes = {k: p.stat().st_mtime_ns for k, p in files.items() if k != victim}
+    files[victim].unlink()
+    res = sweep.run_sweep(tiny, workers=2, overrides=overrides, stream=io.StringIO())
+    assert res.computed == [victim] and sorted(res.skipped) == sorted(mtimes)
+    assert {k: p.stat().st_mtime_ns for k, p in job_files(tmp_path / "out").items() if k != victim} == mtimes
+    with h5py.File(files[victim], "r") as f:                  # same seed, same numbers
+        assert (f["errors"][()] == errors_before).all()

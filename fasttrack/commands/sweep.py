@@ -33,8 +33,8 @@ def _positive(text: str) -> int:
 def add_arguments(p):
     p.add_argument("config", help="YAML config of the experiment")
     p.add_argument("--workers", type=_positive, default=None, metavar="N",
-                   help="worker processes (default: local cores / threads per worker; with a Dask "
-                        "scheduler: every worker thread of the cluster)")
+                   help="worker processes (default: local cores / threads per worker); ignored with "
+                        "--scheduler, where every worker thread of the cluster takes jobs")
     p.add_argument("--backend", choices=["loky", "dask"], default=None,
                    help="loky: local processes (default); dask: a dask.distributed cluster "
                         "(--scheduler, or a local one)")

@@ -416,3 +416,92 @@ def translated(solids: Solids, offset) -> Solids:
     caps = solids.kind == KIND_CAPSULE
     params[:, caps, 3:6] += off
     return Solids(solids.kind, params, solids.bounds + off, solids.albedo, solids.names, solids.parts)
+
+
+# ----------------------------------------------------------------------------------------------
+# a synthetic walker (tests and benchmarks without mocap)
+# ----------------------------------------------------------------------------------------------
+
+@dataclass(frozen=True)
+class SimpleSkeleton:
+    """The fields of :class:`fasttrack.motion.skeleton.Skeleton` the actor reads."""
+    names: tuple[str, ...]
+    parents: np.ndarray
+    offsets: np.ndarray
+    end_sites: np.ndarray
+    family: str = "cmu"
+
+
+# name, parent, offset (mm, Z up, x forward, y left), end site
+_DEMO = (
+    ("Hips", -1, (0, 0, 0), None),
+    ("LHipJoint", 0, (0, 0, 0), None), ("LeftUpLeg", 1, (0, 95, -90), None), ("LeftLeg", 2, (0, 0, -410), None),
+    ("LeftFoot", 3, (0, 0, -405), None), ("LeftToeBase", 4, (125, 0, -45), (55, 0, 0)),
+    ("RHipJoint", 0, (0, 0, 0), None), ("RightUpLeg", 6, (0, -95, -90), None), ("RightLeg", 7, (0, 0, -410), None),
+    ("RightFoot", 8, (0, 0, -405), None), ("RightToeBase", 9, (125, 0, -45), (55, 0, 0)),
+    ("LowerBack", 0, (0, 0, 0), None), ("Spine", 11, (0, 0, 190), None), ("Spine1", 12, (0, 0, 200), None),
+    ("Neck", 13, (0, 0, 0), None), ("Neck1", 14, (5, 0, 80), None), ("Head", 15, (5, 0, 75), (10, 0, 170)),
+    ("LeftShoulder", 13, (0, 0, 0), None), ("LeftArm", 17, (0, 175, 20), None),
+    ("LeftForeArm", 18, (0, 0, -290), None), ("LeftHand", 19, (0, 0, -250), None),
+    ("LeftFingerBase", 20, (0, 0, 0), None), ("LeftHandIndex1", 21, (0, 0, -80), (0, 0, -60)),
+    ("LThumb", 20, (0, 0, 0), (30, 0, -45)),
+    ("RightShoulder", 13, (0, 0, 0), None), ("RightArm", 24, (0, -175, 20), None),
+    ("RightForeArm", 25, (0, 0, -290), None), ("RightHand", 26, (0, 0, -250), None),
+    ("RightFingerBase", 27, (0, 0, 0), None), ("RightHandIndex1", 28, (0, 0, -80), (0, 0, -60)),
+    ("RThumb", 27, (0, 0, 0), (30, 0, -45)),
+)
+
+
+def demo_skeleton() -> SimpleSkeleton:
+    """A 31-joint CMU-BVH-named skeleton, about 1.72 m tall, standing with the arms down, facing +x."""
+    ends = np.array([e if e is not None else (0, 0, 0) for *_, e in _DEMO], dtype=np.float64)
+    return SimpleSkeleton(tuple(n for n, *_ in _DEMO), np.array([p for _, p, *_ in _DEMO], dtype=np.int64),
+                          np.array([o for _, _, o, _ in _DEMO], dtype=np.float64), ends)
+
+
+def _rot(axis, a):
+    c, s = np.cos(a), np.sin(a)
+    i, j = [(1, 2), (2, 0), (0, 1)][axis]
+    R = np.zeros(np.shape(a) + (3, 3))
+    R[..., axis, axis] = 1.0
+    R[..., i, i] = c
+    R[..., j, j] = c
+    R[..., i, j] = -s
+    R[..., j, i] = s
+    return R
+
+
+def demo_walk(n_frames: int, fps: float = 60.0, speed: float = 1200.0, heading: float = 0.0,
+              start=(-1000.0, 0.0)) -> tuple[SimpleSkeleton, np.ndarray, np.ndarray]:
+    """A procedural walk of :func:`demo_skeleton`: (skeleton, global rotations (F, J, 3, 3), positions (F, J, 3)).
+
+    Gait: 1 Hz stride, hips ±25°, knees 5-60°, arms swinging ±20° against the legs; ``speed`` mm/s
+    along ``heading`` (radians from +x) from ``start`` (x, y).
+    """
+    sk = demo_skeleton()
+    J = len(sk.names)
+    idx = {n: i for i, n in enumerate(sk.names)}
+    tt = np.arange(n_frames) / fps
+    ph = 2 * np.pi * 1.0 * tt
+    local = np.broadcast_to(np.eye(3), (n_frames, J, 3, 3)).copy()
+    local[:, 0] = _rot(2, np.full(n_frames, heading)) @ _rot(0, 0.03 * np.sin(ph))
+    for side, sgn in (("Left", 1.0), ("Right", -1.0)):
+        swing = sgn * np.sin(ph)
+        local[:, idx[f"{side}UpLeg"]] = _rot(1, -0.44 * swing)
+        local[:, idx[f"{side}Leg"]] = _rot(1, 0.09 + 0.47 * (1 + np.cos(ph + (0 if sgn > 0 else np.pi) - 0.9)))
+        local[:, idx[f"{side}Foot"]] = _rot(1, -0.15 * swing)
+        local[:, idx[f"{side}Arm"]] = _rot(1, 0.35 * swing) @ _rot(0, sgn * 0.12)
+        local[:, idx[f"{side}ForeArm"]] = _rot(1, -0.35 - 0.15 * (1 + swing))
+    local[:, idx["Spine"]] = _rot(2, 0.06 * np.sin(ph))
+    Rg = np.zeros_like(local)
+    tg = np.zeros((n_frames, J, 3))
+    tg[:, 0] = np.stack([start[0] + speed * tt * np.cos(heading), start[1] + speed * tt * np.sin(heading),
+                         1000.0 + 15.0 * np.cos(2 * ph)], axis=-1)
+    for j in range(J):
+        p = sk.parents[j]
+        if p < 0:
+            Rg[:, j] = local[:, j]
+        else:
+            Rg[:, j] = Rg[:, p] @ local[:, j]
+            tg[:, j] = tg[:, p] + np.einsum("fab,b->fa", Rg[:, p], sk.offsets[j])
+    return sk, Rg, tg

@@ -18,8 +18,8 @@ Pools (joblib.Parallel, one task per job, finished jobs reported as they come):
   (``OMP_NUM_THREADS``, ``OPENBLAS_NUM_THREADS``, ``MKL_NUM_THREADS``, ...) at 1,
   so ``workers × threads_per_worker`` threads do the work (no oversubscription).
 * ``dask``: joblib's dask backend on a ``dask.distributed`` cluster given by its
-  scheduler address (or a local cluster of ``workers`` processes when no address
-  is given). The paths in the config must be visible to every worker (a shared
+  scheduler address, where every worker thread of the cluster takes jobs (or a
+  local cluster of ``workers`` processes when no address is given). The paths in the config must be visible to every worker (a shared
   file system). Dask's nanny already starts workers with the BLAS pools at 1;
   each task also sets the variables before the first import of Numba and calls
   ``numba.set_num_threads(threads_per_worker)``. Start workers with one thread
@@ -47,7 +47,7 @@ import time
 import traceback
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Callable, Optional, TextIO
+from typing import Optional, TextIO
 
 from ..errors import InputError, RunError
 
@@ -55,6 +55,9 @@ from ..errors import InputError, RunError
 RUNNER = "fasttrack.tracking.runner"
 
 BACKENDS = ("loky", "dask")
+
+#: seconds to wait for a Dask scheduler to answer
+DASK_CONNECT_TIMEOUT = 30.0
 
 #: thread pools pinned to one thread in every worker (Numba gets ``threads_per_worker``)
 SINGLE_THREAD_VARS = ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS", "BLIS_NUM_THREADS",
@@ -272,8 +275,8 @@ def run_sweep(config, *, workers: int | None = None, backend: str | None = None,
     ``config``: path of the YAML config (workers re-load it); ``overrides``: mapping merged
     into it (as in :func:`fasttrack.config.load_config`); ``runner``: the module name of the
     runner (default :data:`RUNNER`); ``verbose``: let each job print its own progress
-    (per-frame lines, interleaved across workers). ``scheduler`` (a Dask scheduler address) implies
-    ``backend="dask"``; the default backend is ``"loky"``. Returns a :class:`SweepResult`;
+    (per-frame lines, interleaved across workers). ``scheduler`` (a Dask scheduler address)
+    implies ``backend="dask"``; the default backend is ``"loky"``. Returns a :class:`SweepResult`;
     a failed job does not raise (see ``SweepResult.failed``), a pool that breaks raises
     RunError, Ctrl-C re-raises KeyboardInterrupt after a line saying what is on disk.
     """
@@ -373,7 +376,7 @@ def _execute(todo, config, overrides, runner, threads, backend, scheduler, n_wor
             with parallel_config(backend=_pinned_loky_backend(), inner_max_num_threads=threads):
                 consume(Parallel(n_jobs=n, batch_size=1, return_as="generator_unordered")(tasks(n == 1)))
         else:
-            with _dask_client(scheduler, n_workers, config) as client:
+            with _dask_client(scheduler, n_workers) as client:
                 if sum(client.ncores().values()) > 1:
                     with parallel_config(backend="dask", client=client):
                         consume(Parallel(n_jobs=-1, batch_size=1,
@@ -395,8 +398,8 @@ def _execute(todo, config, overrides, runner, threads, backend, scheduler, n_wor
 class _dask_client:
     """Context: a dask.distributed Client on ``scheduler``, or on a local cluster of ``n_workers``."""
 
-    def __init__(self, scheduler, n_workers, config):
-        self.scheduler, self.n_workers, self.config = scheduler, n_workers, config
+    def __init__(self, scheduler, n_workers):
+        self.scheduler, self.n_workers = scheduler, n_workers
         self.cluster = self.client = None
 
     def __enter__(self):
@@ -407,7 +410,7 @@ class _dask_client:
                              f"install it with: pip install 'dask[distributed]'") from e
         if self.scheduler:
             try:
-                self.client = Client(self.scheduler, timeout=30, set_as_default=False)
+                self.client = Client(self.scheduler, timeout=DASK_CONNECT_TIMEOUT, set_as_default=False)
             except (OSError, TimeoutError, ValueError) as e:
                 raise InputError(f"--scheduler {self.scheduler}: cannot connect to the Dask scheduler "
                                  f"({_one_line(e)}); check the address or start one with `dask scheduler`")

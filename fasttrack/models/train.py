@@ -1,0 +1,504 @@
+"""CD-M learning of the CRBM and the imCRBM (paper §3.1, §4.1, Appendix steps 1–9).
+
+One iteration for a window (h, x⁺), with k the active component (notation of
+:mod:`fasttrack.models.kernels`)::
+
+    1. k⁺ ~ p(q | x⁺, h) at τ            (labelled: k⁺ = the window's label; K = 1: k⁺ = 0)
+    2. z⁺ ~ p_{k⁺}(z | x⁺, h)             (sampled)
+    3. positive statistics with p_{k⁺}(z | x⁺, h)
+    4. x⁻ = E_k[x | z, h]                 (mean field, paper footnote 2; k = the component of z)
+    5. k⁻ ~ p(q | x⁻, h) at τ
+    6. z⁻ ~ p_{k⁻}(z | x⁻, h)
+    7. steps 4–6 M − 1 more times (CD-M); the last z⁻ is not needed
+    8. negative statistics with p_{k⁻}(z | x⁻, h)
+    9. update the parameters of k⁺ and k⁻
+
+Statistics (summed over the mini-batch, each window adding its positive terms to k⁺ and
+subtracting its negative ones from k⁻; p are hidden probabilities, r = x − ĉ_k for
+``gradient: exact`` or x for ``gradient: code``)::
+
+    ΔW_k ∝ Σ x pᵀ    ΔB_k ∝ Σ h pᵀ    ΔDh_k ∝ Σ p    ΔC_k ∝ Σ r    ΔA_k ∝ Σ h rᵀ
+
+and the update, with batch size n, rate ε (ε_A for A), momentum μ and decay λ on W, A, B::
+
+    Δθ ← μ Δθ + ε (g/n − λ θ);   θ ← θ + Δθ
+
+Mini-batches are windows in a fresh random order every epoch. The CD chain (steps 1–8) runs in
+one of two implementations with identical random numbers (counter-based, one key per window):
+``fused`` — a parallel Numba kernel over the windows (:func:`_cd_fused`); ``blas`` — NumPy over
+the whole mini-batch, one GEMM per Gibbs step (:func:`_cd_blas`). The statistics are then
+summed by GEMMs grouped per component (:func:`gradients`).
+"""
+from __future__ import annotations
+
+import dataclasses
+import json
+import math
+import time
+from dataclasses import dataclass, field
+from typing import Callable, Optional
+
+import numpy as np
+from numba import prange
+from scipy.special import expit
+
+from .._jit import njit, pjit
+from ..errors import InputError, RunError
+from . import kernels as kn
+from .params import DECAYED, NAMES, Params, init_params
+from .settings import ModelSettings
+
+KERNELS = ("fused", "blas")
+
+
+# ----------------------------------------------------------------------------------------------
+# the CD-M chain: fused kernel
+# ----------------------------------------------------------------------------------------------
+
+@pjit
+def _cd_fused(X, chat, dhat, W, Wt, labels, keys, M, tau, kpos, ppos, xneg, kneg, pneg):
+    """Steps 1–8 for every window b (parallel over b; each writes only row b of the outputs)."""
+    B = X.shape[0]
+    K, D, H = W.shape
+    for b in prange(B):
+        a = np.empty(K * H)
+        e = np.empty(K * H)
+        F = np.empty(K)
+        z = np.empty(H)
+        key = keys[b]
+        x = xneg[b]
+        lab = labels[b]
+        if lab >= 0:                                   # labelled positive phase
+            k = lab
+            kn.hidden_input(X[b], dhat[b, k], W[k], a, k * H)
+            kn.exp_neg_abs(a, k * H, (k + 1) * H, e)
+        else:                                          # step 1
+            k = kn.gibbs_component(X[b], chat[b], dhat[b], W, a, e, F, tau, key, 0)
+        kpos[b] = k
+        kn.hidden_probs(a, e, k * H, H, ppos[b])       # step 3
+        kn.sample_hidden(ppos[b], key, 1, z)           # step 2
+        for m in range(1, M + 1):
+            c = m * (H + 1)
+            kn.visible_mean(chat[b, k], Wt[k], z, x)   # step 4
+            k = kn.gibbs_component(x, chat[b], dhat[b], W, a, e, F, tau, key, c)   # step 5
+            kn.hidden_probs(a, e, k * H, H, pneg[b])
+            if m < M:
+                kn.sample_hidden(pneg[b], key, c + 1, z)   # step 6
+        kneg[b] = k
+
+
+@njit
+def _fill_uniforms(keys, steps, H, uq, uh):
+    kn.fill_step_uniforms(keys, steps, H, uq, uh)
+
+
+# ----------------------------------------------------------------------------------------------
+# the CD-M chain: NumPy / BLAS over the mini-batch
+# ----------------------------------------------------------------------------------------------
+
+def _draw_components(F, tau, u):
+    """Vectorised :func:`fasttrack.models.kernels.draw_component` over rows of F (n,K)."""
+    w = np.exp(-(F - F.min(axis=1, keepdims=True)) / tau)
+    c = np.cumsum(w, axis=1)
+    hit = (u * c[:, -1])[:, None] < c
+    k = np.argmax(hit, axis=1)
+    none = ~hit.any(axis=1)
+    if none.any():   # only by rounding: the last component with non-zero weight
+        k[none] = w.shape[1] - 1 - np.argmax((w[none] > 0)[:, ::-1], axis=1)
+    return k.astype(np.int64)
+
+
+def _cd_blas(params: Params, X, chat, dhat, labels, uq, uh, M, tau):
+    B = X.shape[0]
+    K, D, H = params.W.shape
+    rows = np.arange(B)
+    W = params.W
+    Wcat = W.transpose(1, 0, 2).reshape(D, K * H)          # [i, k·H + j] = W[k, i, j]
+
+    def inputs_and_energies(x):
+        a = (x @ Wcat).reshape(B, K, H) + dhat
+        F = 0.5 * np.sum((x[:, None, :] - chat) ** 2, axis=2) - np.sum(np.logaddexp(0.0, a), axis=2)
+        return a, F
+
+    if K == 1:
+        a = (X @ W[0] + dhat[:, 0])[:, None, :]
+        k = np.zeros(B, dtype=np.int64)
+    else:
+        a, F = inputs_and_energies(X)
+        k = np.where(labels >= 0, labels, _draw_components(F, tau, uq[:, 0]))
+    kpos = k
+    ppos = expit(a[rows, k])
+    z = (uh[:, 0] < ppos).astype(np.float64)
+    x = X
+    p = ppos
+    for m in range(1, M + 1):
+        if K == 1:
+            x = z @ W[0].T + chat[:, 0]
+            a = (x @ W[0] + dhat[:, 0])[:, None, :]
+        else:
+            x = chat[rows, k].copy()
+            for kk in np.unique(k):
+                sel = k == kk
+                x[sel] += z[sel] @ W[kk].T
+            a, F = inputs_and_energies(x)
+            k = _draw_components(F, tau, uq[:, m])
+        p = expit(a[rows, k])
+        if m < M:
+            z = (uh[:, m] < p).astype(np.float64)
+    return kpos, ppos, np.ascontiguousarray(x), k, p
+
+
+# ----------------------------------------------------------------------------------------------
+# statistics and update
+# ----------------------------------------------------------------------------------------------
+
+@dataclass
+class CDStats:
+    """What steps 1–8 leave for the update: components, hidden probabilities and the reconstruction."""
+    kpos: np.ndarray    # (B,) int64
+    ppos: np.ndarray    # (B,H) p(z|x⁺) under k⁺
+    xneg: np.ndarray    # (B,D) x⁻ after M steps
+    kneg: np.ndarray    # (B,) int64
+    pneg: np.ndarray    # (B,H) p(z|x⁻) under k⁻
+    chat: np.ndarray    # (B,K,D) ĉ of every component (for the exact C/A gradient)
+
+    def recon_error(self, X) -> float:
+        """Σ_b ‖x⁺_b − x⁻_b‖² over the mini-batch."""
+        return float(np.sum((X - self.xneg) ** 2))
+
+
+def cd_statistics(params: Params, X, Hh, labels, keys, cd_steps: int, tau: float,
+                  kernel: str = "fused", Wt=None) -> CDStats:
+    """Run steps 1–8 of CD-M for a mini-batch (X (B,D), Hh (B,N·D), labels (B,) with −1 = sample).
+
+    ``keys`` (B,) uint64 select the counter-based random numbers; both kernels use the same ones.
+    """
+    X = np.ascontiguousarray(X, dtype=np.float64)
+    Hh = np.ascontiguousarray(Hh, dtype=np.float64)
+    labels = np.ascontiguousarray(labels, dtype=np.int64)
+    keys = np.ascontiguousarray(keys, dtype=np.uint64)
+    B = X.shape[0]
+    K, D, H = params.W.shape
+    M = int(cd_steps)
+    chat, dhat = params.history_terms(Hh)
+    if kernel == "fused":
+        kpos = np.empty(B, np.int64)
+        kneg = np.empty(B, np.int64)
+        ppos = np.empty((B, H))
+        pneg = np.empty((B, H))
+        xneg = np.empty((B, D))
+        _cd_fused(X, chat, dhat, params.W, params.Wt() if Wt is None else Wt, labels, keys, M, float(tau),
+                  kpos, ppos, xneg, kneg, pneg)
+    elif kernel == "blas":
+        uq = np.empty((B, M + 1))
+        uh = np.empty((B, M + 1, H))
+        _fill_uniforms(keys, M + 1, H, uq, uh)
+        kpos, ppos, xneg, kneg, pneg = _cd_blas(params, X, chat, dhat, labels, uq, uh, M, float(tau))
+    else:
+        raise ValueError(f"cd_statistics: kernel must be one of {KERNELS}, got {kernel!r}")
+    return CDStats(kpos, ppos, xneg, kneg, pneg, chat)
+
+
+def gradients(params: Params, X, Hh, st: CDStats, gradient: str = "exact") -> Params:
+    """Positive minus negative statistics summed per component (GEMMs over the rows of each component)."""
+    B = X.shape[0]
+    K = params.K
+    rows = np.arange(B)
+    Y = np.concatenate([X, st.xneg])                       # visible of both phases
+    P = np.concatenate([st.ppos, -st.pneg])                # signed hidden probabilities
+    Hs = np.concatenate([Hh, Hh])
+    if gradient == "exact":
+        R = np.concatenate([X - st.chat[rows, st.kpos], -(st.xneg - st.chat[rows, st.kneg])])
+    elif gradient == "code":
+        R = np.concatenate([X, -st.xneg])
+    else:
+        raise ValueError(f"gradients: gradient must be 'exact' or 'code', got {gradient!r}")
+    g = params.zeros_like()
+    if K == 1:
+        groups = [(0, slice(None))]
+    else:
+        comp = np.concatenate([st.kpos, st.kneg])
+        order = np.argsort(comp, kind="stable")
+        bounds = np.searchsorted(comp[order], np.arange(K + 1))
+        groups = [(k, order[bounds[k]:bounds[k + 1]]) for k in range(K) if bounds[k + 1] > bounds[k]]
+    for k, sel in groups:
+        y, p, h, r = Y[sel], P[sel], Hs[sel], R[sel]
+        g.W[k] = y.T @ p
+        g.B[k] = h.T @ p
+        g.Dh[k] = p.sum(axis=0)
+        g.C[k] = r.sum(axis=0)
+        g.A[k] = h.T @ r
+    return g
+
+
+@njit
+def _momentum_step(theta, vel, grad, inv_n, lr, momentum, decay):
+    """vel ← μ vel + ε (g/n − λ θ); θ ← θ + vel (flat arrays, in place)."""
+    for i in range(theta.shape[0]):
+        v = momentum * vel[i] + lr * (grad[i] * inv_n - decay * theta[i])
+        vel[i] = v
+        theta[i] += v
+
+
+def apply_update(params: Params, velocity: Params, grads: Params, n: int, lr: float, lr_A: float,
+                 momentum: float, weight_decay: float) -> None:
+    """Step 9 with momentum and decay (in place); see the module docstring."""
+    for name in NAMES:
+        eps = lr_A if name == "A" else lr
+        lam = weight_decay if name in DECAYED else 0.0
+        _momentum_step(getattr(params, name).reshape(-1), getattr(velocity, name).reshape(-1),
+                       getattr(grads, name).reshape(-1), 1.0 / n, eps, momentum, lam)
+
+
+def draw_keys(rng: np.random.Generator, n: int) -> np.ndarray:
+    """n independent uint64 keys for the counter-based generator."""
+    return rng.integers(0, 2 ** 64, size=n, dtype=np.uint64)
+
+
+def train_step(params: Params, velocity: Params, X, Hh, labels, rng, s: ModelSettings, momentum: float,
+               Wt=None) -> float:
+    """One mini-batch: keys, (history noise), steps 1–9. Returns Σ‖x⁺ − x⁻‖² of the batch."""
+    keys = draw_keys(rng, X.shape[0])
+    if s.history_noise > 0:
+        Hh = Hh + s.history_noise * rng.standard_normal(Hh.shape)
+    st = cd_statistics(params, X, Hh, labels, keys, s.cd_steps, s.tau, s.kernel, Wt=Wt)
+    g = gradients(params, X, Hh, st, s.gradient)
+    apply_update(params, velocity, g, X.shape[0], s.lr, s.lr_A, momentum, s.weight_decay)
+    return st.recon_error(X)
+
+
+# ----------------------------------------------------------------------------------------------
+# the training loop
+# ----------------------------------------------------------------------------------------------
+
+@dataclass
+class TrainState:
+    """Everything needed to continue a run exactly: parameters, momentum, epoch, generator state."""
+    params: Params
+    velocity: Params
+    epoch: int = 0                                  # epochs completed
+    recon: list = field(default_factory=list)      # mean ‖x⁺ − x⁻‖² per window, per epoch
+    rng_state: Optional[dict] = None               # numpy bit generator state after `epoch` epochs
+    seconds: float = 0.0
+
+    def copy(self) -> "TrainState":
+        return TrainState(self.params.copy(), self.velocity.copy(), self.epoch, list(self.recon),
+                          None if self.rng_state is None else json.loads(json.dumps(self.rng_state)),
+                          self.seconds)
+
+
+@dataclass(frozen=True)
+class TrainProgress:
+    """Passed to ``progress`` after every epoch; ``str()`` is the one-line display."""
+    epoch: int
+    epochs: int
+    recon: float
+    seconds: float
+    eta: float
+    cases_per_s: float
+
+    def __str__(self):
+        return (f"epoch {self.epoch}/{self.epochs}  recon {self.recon:.4g}  "
+                f"{self.cases_per_s:,.0f} cases/s  elapsed {_hms(self.seconds)}  left {_hms(self.eta)}")
+
+
+def _hms(s: float) -> str:
+    s = int(round(max(s, 0.0)))
+    return f"{s // 3600:d}:{s // 60 % 60:02d}:{s % 60:02d}"
+
+
+class DivergenceError(RunError):
+    """Training diverged; ``epoch`` is the first bad epoch and ``last_good`` the state before it."""
+
+    def __init__(self, message: str, epoch: int, last_good: TrainState):
+        super().__init__(message)
+        self.epoch = epoch
+        self.last_good = last_good
+
+
+def resolve_labels(settings: ModelSettings, labels, label_names, n: int):
+    """(labels (n,) int64 with −1 = sample the positive component, component names (K,))."""
+    K = settings.components
+    names = None
+    if labels is not None:
+        labels = np.asarray(labels)
+        if labels.shape != (n,):
+            raise InputError(f"training labels: expected one label per window ({n}), got shape {labels.shape}")
+        if labels.dtype.kind in "OUS":
+            names = tuple(label_names) if label_names is not None else tuple(dict.fromkeys(labels.tolist()))
+            lookup = {v: i for i, v in enumerate(names)}
+            missing = sorted(set(labels.tolist()) - set(lookup))
+            if missing:
+                raise InputError(f"training labels {missing} are not among the label names {list(names)}")
+            labels = np.array([lookup[v] for v in labels.tolist()], dtype=np.int64)
+        else:
+            labels = labels.astype(np.int64)
+            names = tuple(label_names) if label_names is not None else tuple(
+                f"label{i}" for i in range(int(labels.max()) + 1 if n else 0))
+    if not settings.labelled:
+        return np.full(n, -1, dtype=np.int64), tuple(f"q{k}" for k in range(K))
+    if labels is None:
+        raise InputError("model.labelled is true but the training windows have no activity labels; "
+                         "label the takes (data.train[].label) or set model.labelled: false")
+    if len(names) > K:
+        raise InputError(f"model.labelled: {len(names)} activity labels ({', '.join(names)}) need at least "
+                         f"{len(names)} components; set model.components >= {len(names)}")
+    if n and (labels.min() < 0 or labels.max() >= K):
+        raise InputError(f"training labels must lie in 0..{K - 1}, got {labels.min()}..{labels.max()}")
+    return labels, tuple(names) + tuple(f"q{k}" for k in range(len(names), K))
+
+
+def _check_data(X, H, order: int):
+    X = np.ascontiguousarray(X, dtype=np.float64)
+    H = np.ascontiguousarray(H, dtype=np.float64)
+    if X.ndim != 2 or X.shape[0] == 0:
+        raise InputError(f"training data: expected windows X of shape (n >= 1, D), got {X.shape}")
+    n, D = X.shape
+    if H.shape != (n, order * D):
+        raise InputError(f"training data: history must have shape ({n}, order*D = {order * D}) for model.order "
+                         f"{order}, got {H.shape}")
+    for name, arr in (("X", X), ("H", H)):
+        bad = np.flatnonzero(~np.isfinite(arr).all(axis=1))
+        if bad.size:
+            raise InputError(f"training data: window {int(bad[0])} of {name} holds NaN or inf; clean the takes")
+    return X, H
+
+
+def train(settings: ModelSettings, X, H, labels=None, rng: Optional[np.random.Generator] = None,
+          progress: Optional[Callable] = None, *, label_names=None, normalizer=None, state: TrainState = None,
+          checkpoint: Optional[Callable] = None, config_text: str = ""):
+    """Train a CRBM (K = 1) or imCRBM on windows X (n,D), H (n,N·D) by CD-M; returns a MotionModel.
+
+    ``labels`` (n,) activity labels (ints or strings; used when ``settings.labelled``), ``rng`` the
+    generator of everything random (seeded from ``settings.seed`` when None), ``progress(info)``
+    is called after every epoch with a :class:`TrainProgress`, ``checkpoint(model, state)`` every
+    ``settings.checkpoint_every`` epochs and, before a :class:`DivergenceError` is raised, with
+    the last good state. ``state`` continues an interrupted run (its generator state included).
+    """
+    from .model import MotionModel
+    s = settings
+    if s.kernel not in KERNELS:
+        raise InputError(f"model.kernel: {s.kernel!r}; choose one of {', '.join(KERNELS)}")
+    X, H = _check_data(X, H, s.order)
+    n, D = X.shape
+    lab, names = resolve_labels(s, labels, label_names, n)
+    if rng is None:
+        rng = np.random.default_rng(s.seed)
+
+    if state is None:
+        p0 = init_params(s.components, D, s.hidden, s.order, rng, s.init_scale)
+        state = TrainState(p0, p0.zeros_like(), 0, [], rng.bit_generator.state, 0.0)
+    else:
+        P = state.params
+        if (P.K, P.D, P.H, P.order) != (s.components, D, s.hidden, s.order):
+            raise InputError(f"resume: the checkpoint has K={P.K}, D={P.D}, H={P.H}, order {P.order} but the "
+                             f"settings and data ask for K={s.components}, D={D}, H={s.hidden}, order {s.order}; "
+                             f"start afresh without --resume")
+        state = state.copy()
+        if state.rng_state is not None:
+            rng.bit_generator.state = state.rng_state
+
+    def make_model(st: TrainState):
+        return MotionModel(st.params.copy(), settings=s, normalizer=normalizer, labels=names,
+                           config_text=config_text, recon=np.array(st.recon, dtype=np.float64))
+
+    params, velocity = state.params, state.velocity
+    last_good = state.copy()
+    first = state.recon[0] if state.recon else None
+    t_start = time.perf_counter() - state.seconds
+    done_before = state.epoch
+    for epoch in range(state.epoch, s.epochs):
+        t0 = time.perf_counter()
+        perm = rng.permutation(n)
+        mom = 0.0 if epoch < s.warmup_epochs else s.momentum
+        total = 0.0
+        for b0 in range(0, n, s.batch):
+            idx = perm[b0:b0 + s.batch]
+            total += train_step(params, velocity, X[idx], H[idx], lab[idx], rng, s, mom)
+            if not math.isfinite(total):
+                break
+        recon = total / n
+        bad = not math.isfinite(recon) or not params.is_finite()
+        if not bad and first is not None and recon > s.divergence * first:
+            bad = True
+        if bad:
+            why = "is not finite" if not math.isfinite(recon) or not params.is_finite() else \
+                f"{recon:.3g} exceeds {s.divergence:g} × the first epoch's {first:.3g}"
+            if checkpoint is not None:
+                checkpoint(make_model(last_good), last_good)
+            raise DivergenceError(
+                f"training diverged at epoch {epoch + 1}: the reconstruction error {why}; lower model.lr "
+                f"(now {s.lr:g}) or model.lr_A (now {s.lr_A:g}); the last good parameters are those of epoch "
+                f"{last_good.epoch}" + (" (saved to the checkpoint)" if checkpoint is not None else ""),
+                epoch + 1, last_good)
+        if first is None:
+            first = recon
+        state.recon.append(recon)
+        state.epoch = epoch + 1
+        state.rng_state = rng.bit_generator.state
+        state.seconds = time.perf_counter() - t_start
+        last_good = state.copy()
+        if progress is not None:
+            dt = time.perf_counter() - t0
+            rate = state.seconds / max(state.epoch - done_before, 1)
+            progress(TrainProgress(state.epoch, s.epochs, recon, state.seconds, rate * (s.epochs - state.epoch),
+                                   n / max(dt, 1e-12)))
+        if checkpoint is not None and s.checkpoint_every and state.epoch % s.checkpoint_every == 0 \
+                and state.epoch < s.epochs:
+            checkpoint(make_model(state), state)
+    return make_model(state)
+
+
+# ----------------------------------------------------------------------------------------------
+# training from a config (``fasttrack train`` and the experiment runner)
+# ----------------------------------------------------------------------------------------------
+
+def training_data(cfg, settings: ModelSettings):
+    """(X, H, labels, label_names, normalizer) of ``cfg.data.train`` via fasttrack.motion.datasets."""
+    from ..motion import datasets   # lazy: the mocap stack is only needed here
+    return datasets.training_set(cfg.data, settings.order)
+
+
+def throttle(fn: Callable, every_s: float = 2.0) -> Callable:
+    """``fn(str(info))`` at most every ``every_s`` seconds, and always for the first and last epoch."""
+    last = [-math.inf]
+
+    def call(info):
+        now = time.perf_counter()
+        final = getattr(info, "epoch", 0) == getattr(info, "epochs", -1) or getattr(info, "epoch", 0) == 1
+        if final or now - last[0] >= every_s:
+            last[0] = now
+            fn(str(info))
+    return call
+
+
+def checkpoint_path(model_path) -> "Path":
+    from pathlib import Path
+    p = Path(model_path)
+    return p.with_name(p.stem + ".checkpoint.h5") if p.name != "model.h5" else p.with_name("checkpoint.h5")
+
+
+def train_from_data(cfg, settings: ModelSettings, path, progress: Optional[Callable] = None,
+                    resume: bool = False, rng: Optional[np.random.Generator] = None):
+    """Train on ``cfg.data.train`` with ``settings`` and write the model to ``path`` (atomically).
+
+    Checkpoints go to ``checkpoint.h5`` beside ``model.h5`` (``<stem>.checkpoint.h5`` for other names);
+    ``resume`` continues from it. ``progress`` receives display strings (throttled). Returns the model.
+    """
+    from ..config import dump_config
+    from .io import load_checkpoint, save_checkpoint, save_model
+    X, H, labels, names, norm = training_data(cfg, settings)
+    ck = checkpoint_path(path)
+    state = None
+    if resume:
+        if not ck.is_file():
+            raise InputError(f"{ck}: no checkpoint to resume from; run without --resume")
+        _, state = load_checkpoint(ck)
+    if rng is None:
+        rng = np.random.default_rng(cfg.seed if settings.seed is None else settings.seed)
+    text = dump_config(dataclasses.replace(cfg, model=settings))
+    model = train(settings, X, H, labels, rng, throttle(progress) if progress else None, label_names=names,
+                  normalizer=norm, state=state, config_text=text,
+                  checkpoint=lambda m, st: save_checkpoint(ck, m, st))
+    save_model(model, path)
+    return model

@@ -1,0 +1,80 @@
+"""The strict config loader: every error class gives one line naming file, key path and fix; exit code 2."""
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from fasttrack.cli import main
+from fasttrack.config import dump_config, load_config
+from fasttrack.errors import InputError
+
+
+def write(tmp_path, text, name="x.yaml"):
+    p = tmp_path / name
+    p.write_text(text)
+    return p
+
+
+@pytest.mark.parametrize("text, expected", [
+    ("tracker:\n  particels: 3\n", "tracker.particels: unknown key (did you mean 'particles'?)"),
+    ("tracker:\n  particles: many\n", "tracker.particles: expected an integer, got 'many'"),
+    ("tracker:\n  particles: 0\n", "tracker.particles: 0 is out of range; must be >= 1"),
+    ("tracker:\n  filter: anealed\n", "tracker.filter: 'anealed' is not allowed; expected one of 'sir', 'annealed' "
+                                      "(did you mean 'annealed'?)"),
+    ("model:\n  hidden: 1.5\n", "model.hidden: expected an integer, got 1.5"),
+    ("tracker: 3\n", "tracker: expected a mapping, got 3"),
+    ("data:\n  train: [{label: walk}]\n", "data.train[0].file: required key is missing (a path)"),
+    ("bogus: 1\n", "bogus: unknown key"),
+    ("tracker:\n  particles: [1\n", "invalid YAML"),
+    ("- 1\n- 2\n", "(top level): expected a mapping of sections"),
+])
+def test_error_messages_name_file_and_key(tmp_path, text, expected, capsys):
+    p = write(tmp_path, text)
+    with pytest.raises(InputError) as e:
+        load_config(p)
+    msg = str(e.value)
+    assert msg.startswith(str(p) + ": ")
+    assert expected in msg
+    assert "\n" not in msg
+    assert main(["config", "check", str(p)]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith("fasttrack: error: ") and err.count("\n") == 1
+
+
+def test_missing_file_exit_code(tmp_path, capsys):
+    assert main(["config", "check", str(tmp_path / "nope.yaml")]) == 2
+    assert "no such config file" in capsys.readouterr().err
+
+
+def test_paths_resolve_relative_to_config(tmp_path):
+    sub = tmp_path / "configs"
+    sub.mkdir()
+    p = write(sub, "data:\n  train: [{file: ../data/a.bvh, label: walk}]\n")
+    cfg = load_config(p)
+    assert cfg.data.train[0].file == sub / "../data/a.bvh"
+    assert cfg.data.train[0].label == "walk"
+
+
+def test_dump_round_trip(tmp_path):
+    p = write(tmp_path, "name: t\ntracker:\n  particles: 7\nmodel:\n  hidden: 12\n")
+    cfg = load_config(p)
+    q = write(tmp_path, dump_config(cfg), "y.yaml")
+    cfg2 = load_config(q)
+    assert cfg2 == cfg
+    assert cfg2.tracker.particles == 7 and cfg2.model.hidden == 12
+
+
+def test_shipped_configs_validate():
+    root = Path(__file__).resolve().parents[1]
+    files = sorted((root / "configs").glob("*.yaml"))
+    assert files, "configs/ has no YAML files"
+    for f in files:
+        load_config(f)
+
+
+def test_console_help_runs():
+    r = subprocess.run([sys.executable, "-m", "fasttrack", "--help"], capture_output=True, text=True)
+    assert r.returncode == 0
+    for cmd in ("run", "train", "render", "track", "evaluate", "bench", "config"):
+        assert cmd in r.stdout
