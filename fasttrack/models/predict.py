@@ -1,0 +1,121 @@
+"""Predictive sampling from a CRBM / imCRBM: one step (tracking) and roll-outs (synthesis).
+
+Given histories h_p (P, N·D) (z-scored invariant frames, newest first), :func:`predict` draws
+x_p ~ p(x | h_p) approximately by G alternating Gibbs steps started at x = x_{t−1} = h_p[:D]
+(paper §3.1 and §4.1)::
+
+    repeat G times:   k ~ p(q | x, h) at τ      (skipped for K = 1)
+                      z ~ p_k(z | x, h)
+                      x = ĉ_k + W_k z           (mean field, as in learning)
+
+and returns the last x and k. The history terms ĉ_k = C_k + h A_k and d̂_k = Dh_k + h B_k are
+computed once per particle (one GEMM each) before the loop; the loop is one parallel Numba
+kernel over particles (:func:`_predict_kernel`) whose random numbers are counter-based (one key
+per particle, counters of :func:`fasttrack.models.kernels.step_counter`), so the result does
+not depend on the thread count and equals :func:`fasttrack.models.naive.predict` fed the same
+numbers. :func:`generate` rolls the prediction forward T frames to synthesise motion.
+"""
+from __future__ import annotations
+
+import numpy as np
+from numba import prange
+
+from .._jit import pjit
+from ..errors import InputError
+from . import kernels as kn
+from .params import Params
+
+
+@pjit
+def _predict_kernel(x0, chat, dhat, W, Wt, keys, G, tau, x_out, comp_out):
+    """G Gibbs alternations for every particle p (parallel over p, each writes row p only)."""
+    P = x0.shape[0]
+    K, D, H = W.shape
+    for p in prange(P):
+        a = np.empty(K * H)
+        e = np.empty(K * H)
+        F = np.empty(K)
+        prob = np.empty(H)
+        z = np.empty(H)
+        key = keys[p]
+        x = x_out[p]
+        for i in range(D):
+            x[i] = x0[p, i]
+        k = 0
+        for g in range(G):
+            c = g * (H + 1)
+            k = kn.gibbs_component(x, chat[p], dhat[p], W, a, e, F, tau, key, c)
+            kn.hidden_probs(a, e, k * H, H, prob)
+            kn.sample_hidden(prob, key, c + 1, z)
+            kn.visible_mean(chat[p, k], Wt[k], z, x)
+        comp_out[p] = k
+
+
+def _params_of(model) -> tuple[Params, np.ndarray]:
+    if isinstance(model, Params):
+        return model, model.Wt()
+    return model.params, model.Wt
+
+
+def predict_keys(model, hist_z, G: int, tau: float, keys) -> tuple[np.ndarray, np.ndarray]:
+    """:func:`predict` with explicit per-particle keys (uint64, (P,)) instead of a generator."""
+    params, Wt = _params_of(model)
+    h = np.ascontiguousarray(hist_z, dtype=np.float64)
+    if h.ndim != 2 or h.shape[1] != params.order * params.D:
+        raise InputError(f"predict: history must have shape (P, order*D = {params.order * params.D}), "
+                         f"got {np.shape(hist_z)}")
+    if not np.all(np.isfinite(h)):
+        raise InputError("predict: the history holds NaN or inf")
+    if int(G) < 1:
+        raise InputError(f"predict: G (Gibbs steps) must be >= 1, got {G}")
+    if not float(tau) > 0:
+        raise InputError(f"predict: tau must be > 0, got {tau}")
+    P = h.shape[0]
+    keys = np.ascontiguousarray(keys, dtype=np.uint64)
+    if keys.shape != (P,):
+        raise ValueError(f"predict_keys: keys must have shape ({P},), got {keys.shape}")
+    chat, dhat = params.history_terms(h)
+    x0 = np.ascontiguousarray(h[:, :params.D])
+    x = np.empty((P, params.D))
+    comp = np.empty(P, dtype=np.int64)
+    if P:
+        _predict_kernel(x0, chat, dhat, params.W, Wt, keys, int(G), float(tau), x, comp)
+    return x, comp
+
+
+def predict(model, hist_z, G: int, tau: float, rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:
+    """x_z (P,D), comp (P,) int64: one predictive sample per history row of ``hist_z`` (P, N·D).
+
+    ``model`` is a :class:`~fasttrack.models.model.MotionModel` (or bare :class:`Params`); G Gibbs
+    alternations at component temperature ``tau`` (module docstring); ``rng`` draws one key per particle.
+    """
+    P = int(np.shape(hist_z)[0]) if np.ndim(hist_z) == 2 else 0
+    keys = rng.integers(0, 2 ** 64, size=P, dtype=np.uint64)
+    return predict_keys(model, hist_z, G, tau, keys)
+
+
+def generate(model, seed_hist_z, T: int, G: int, tau: float, rng: np.random.Generator):
+    """Roll out T frames: x_t ~ p(x | h_t), h_{t+1} = [x_t, h_t[:−D]]; returns (x (…,T,D), comp (…,T)).
+
+    ``seed_hist_z`` is one history (N·D,) or P of them (P, N·D) (z-scored, newest first); the outputs
+    have a leading P axis exactly when the seed does. Decode with the model's normalizer and
+    :func:`fasttrack.motion.representation.from_invariant`.
+    """
+    params, _ = _params_of(model)
+    seed = np.asarray(seed_hist_z, dtype=np.float64)
+    single = seed.ndim == 1
+    h = np.atleast_2d(seed).copy()
+    D = params.D
+    if h.shape[1] != params.order * D:
+        raise InputError(f"generate: the seed history must have order*D = {params.order * D} values per row, "
+                         f"got {h.shape[1]}")
+    T = int(T)
+    if T < 0:
+        raise InputError(f"generate: frames must be >= 0, got {T}")
+    xs = np.empty((h.shape[0], T, D))
+    ks = np.empty((h.shape[0], T), dtype=np.int64)
+    for t in range(T):
+        x, k = predict(model, h, G, tau, rng)
+        xs[:, t], ks[:, t] = x, k
+        h = np.concatenate([x, h[:, :-D]], axis=1) if params.order > 1 else x.copy()
+    return (xs[0], ks[0]) if single else (xs, ks)
