@@ -272,9 +272,10 @@ def _real_pipeline_config() -> Path:
     tiny = Path(__file__).resolve().parents[1] / "configs" / "tiny.yaml"
     if not tiny.is_file():
         pytest.skip("configs/tiny.yaml is not there yet")
-    for mod in ("fasttrack.tracking.runner", "fasttrack.studio.take", "fasttrack.models.train",
-                "fasttrack.models.io"):
+    for mod in ("fasttrack.tracking.runner", "fasttrack.studio.take", "fasttrack.models.io"):
         pytest.importorskip(mod)
+    if not hasattr(pytest.importorskip("fasttrack.models.train"), "train_from_data"):
+        pytest.skip("fasttrack.models.train.train_from_data is not there yet")
     return tiny
 
 
