@@ -213,15 +213,25 @@ def half_sq_dist(x, c):
 
 @njit
 def hidden_input(x, dhat_k, W_k, a, off):
-    """a[off:off+H] = x W_k + d̂_k (axpy over the rows of W_k, vectorised along H)."""
+    """a[off:off+H] = x W_k + d̂_k: axpys over the rows of W_k, eight rows per pass (vectorised along H)."""
     D, H = W_k.shape
     for j in range(H):
         a[off + j] = dhat_k[j]
-    for i in range(D):
+    i = 0
+    while i + 8 <= D:
+        x0, x1, x2, x3, x4, x5, x6, x7 = x[i], x[i + 1], x[i + 2], x[i + 3], x[i + 4], x[i + 5], x[i + 6], x[i + 7]
+        w0, w1, w2, w3, w4, w5, w6, w7 = W_k[i], W_k[i + 1], W_k[i + 2], W_k[i + 3], W_k[i + 4], W_k[i + 5], \
+            W_k[i + 6], W_k[i + 7]
+        for j in range(H):
+            a[off + j] += (((x0 * w0[j] + x1 * w1[j]) + (x2 * w2[j] + x3 * w3[j]))
+                           + ((x4 * w4[j] + x5 * w5[j]) + (x6 * w6[j] + x7 * w7[j])))
+        i += 8
+    while i < D:
         xi = x[i]
         w = W_k[i]
         for j in range(H):
             a[off + j] += xi * w[j]
+        i += 1
 
 
 @njit
@@ -268,32 +278,92 @@ def hidden_probs(a, e, off, H, prob):
 
 
 @njit
-def sample_hidden(prob, key, c0, z):
-    """z[j] = 1 if u[c0 + j] < prob[j] else 0."""
+def sample_hidden(prob, key, c0, idx):
+    """Draw z_j = [u[c0 + j] < prob[j]] and list the active units: idx[:n] = {j : z_j = 1}; returns n."""
+    n = 0
     for j in range(prob.shape[0]):
-        z[j] = 1.0 if uniform(key, c0 + j) < prob[j] else 0.0
+        idx[n] = j
+        n += 1 if uniform(key, c0 + j) < prob[j] else 0
+    return n
 
 
 @njit
-def visible_mean(chat_k, Wt_k, z, x):
-    """x = ĉ_k + W_k z, summing the rows of W_kᵀ (H,D) where z_j = 1 (vectorised along D)."""
-    H, D = Wt_k.shape
+def visible_mean(chat_k, Wt_k, idx, n, x):
+    """x = ĉ_k + W_k z = ĉ_k + Σ_{j active} (W_kᵀ)[j] over the n active units idx[:n] (vectorised along D)."""
+    D = Wt_k.shape[1]
     for i in range(D):
         x[i] = chat_k[i]
-    for j in range(H):
-        if z[j] != 0.0:
-            w = Wt_k[j]
-            for i in range(D):
-                x[i] += w[i]
+    for q in range(n):
+        w = Wt_k[idx[q]]
+        for i in range(D):
+            x[i] += w[i]
 
 
 @njit
-def gibbs_component(x, chat, dhat, W, a, e, F, tau, key, c):
-    """Draw q from p(q|x,h) at τ with u[c]; leaves a_k and e filled for the drawn k (all k if K > 1)."""
+def hidden_inputs_block(xs, nb, dhat, W, a):
+    """a[q, k·H:(k+1)·H] = xs[q] W_k + d̂[q, k] for items q < nb and every k.
+
+    Items share each pass over eight rows of W_k (kept in L1 while the nb items use them), so W is
+    read from L2 once per block instead of once per item; each item's sums are formed in the same
+    order as :func:`hidden_input`, so the result does not depend on the block size.
+    """
     K, D, H = W.shape
-    if K == 1:
-        hidden_input(x, dhat[0], W[0], a, 0)
-        exp_neg_abs(a, 0, H, e)
-        return 0
-    component_energies(x, chat, dhat, W, a, e, F)
-    return draw_component(F, tau, uniform(key, c))
+    for k in range(K):
+        off = k * H
+        for q in range(nb):
+            dq = dhat[q, k]
+            aq = a[q]
+            for j in range(H):
+                aq[off + j] = dq[j]
+        i = 0
+        while i + 8 <= D:
+            Wk = W[k]
+            w0, w1, w2, w3, w4, w5, w6, w7 = Wk[i], Wk[i + 1], Wk[i + 2], Wk[i + 3], Wk[i + 4], Wk[i + 5], \
+                Wk[i + 6], Wk[i + 7]
+            for q in range(nb):
+                xq = xs[q]
+                x0, x1, x2, x3 = xq[i], xq[i + 1], xq[i + 2], xq[i + 3]
+                x4, x5, x6, x7 = xq[i + 4], xq[i + 5], xq[i + 6], xq[i + 7]
+                aq = a[q]
+                for j in range(H):
+                    aq[off + j] += (((x0 * w0[j] + x1 * w1[j]) + (x2 * w2[j] + x3 * w3[j]))
+                                    + ((x4 * w4[j] + x5 * w5[j]) + (x6 * w6[j] + x7 * w7[j])))
+            i += 8
+        while i < D:
+            w = W[k, i]
+            for q in range(nb):
+                xi = xs[q, i]
+                aq = a[q]
+                for j in range(H):
+                    aq[off + j] += xi * w[j]
+            i += 1
+
+
+@njit
+def block_components(xs, nb, chat, dhat, W, a, e, F, tau, keys, c, fixed, ks):
+    """One component draw for items q < nb of a block at visibles xs (Appendix steps 1 and 5).
+
+    Fills a (all k), e = exp(−|a|) (for the k used) and ks[q]: 0 if K = 1, ``fixed[q]`` if ≥ 0
+    (a labelled positive phase), else a draw from p(q | x, h) at τ with uniform counter ``c``.
+    """
+    K, D, H = W.shape
+    hidden_inputs_block(xs, nb, dhat, W, a)
+    for q in range(nb):
+        if K == 1:
+            exp_neg_abs(a[q], 0, H, e[q])
+            ks[q] = 0
+        elif fixed[q] >= 0:
+            k = fixed[q]
+            exp_neg_abs(a[q], k * H, (k + 1) * H, e[q])
+            ks[q] = k
+        else:
+            aq = a[q]
+            eq = e[q]
+            exp_neg_abs(aq, 0, K * H, eq)
+            for k in range(K):
+                F[q, k] = half_sq_dist(xs[q], chat[q, k]) - softplus_sum(aq, eq, k * H, (k + 1) * H)
+            ks[q] = draw_component(F[q], tau, uniform(keys[q], c))
+
+
+#: items per block of the parallel kernels (they share each pass over W; any value gives the same result)
+BLOCK = 8

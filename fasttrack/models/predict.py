@@ -28,27 +28,37 @@ from .params import Params
 
 @pjit
 def _predict_kernel(x0, chat, dhat, W, Wt, keys, G, tau, x_out, comp_out):
-    """G Gibbs alternations for every particle p (parallel over p, each writes row p only)."""
+    """G Gibbs alternations for every particle, in blocks of kn.BLOCK particles (parallel over
+    blocks; a block writes only its own rows, and a particle's numbers depend on its key alone)."""
     P = x0.shape[0]
     K, D, H = W.shape
-    for p in prange(P):
-        a = np.empty(K * H)
-        e = np.empty(K * H)
-        F = np.empty(K)
+    NB = kn.BLOCK
+    free = np.full(NB, -1, np.int64)
+    for blk in prange((P + NB - 1) // NB):
+        p0 = blk * NB
+        nb = min(NB, P - p0)
+        a = np.empty((NB, K * H))
+        e = np.empty((NB, K * H))
+        F = np.empty((NB, K))
         prob = np.empty(H)
-        z = np.empty(H)
-        key = keys[p]
-        x = x_out[p]
-        for i in range(D):
-            x[i] = x0[p, i]
-        k = 0
+        idx = np.empty(H, np.int64)
+        ks = np.empty(NB, np.int64)
+        xs = x_out[p0:p0 + nb]
+        ch = chat[p0:p0 + nb]
+        kb = keys[p0:p0 + nb]
+        for q in range(nb):
+            for i in range(D):
+                xs[q, i] = x0[p0 + q, i]
         for g in range(G):
             c = g * (H + 1)
-            k = kn.gibbs_component(x, chat[p], dhat[p], W, a, e, F, tau, key, c)
-            kn.hidden_probs(a, e, k * H, H, prob)
-            kn.sample_hidden(prob, key, c + 1, z)
-            kn.visible_mean(chat[p, k], Wt[k], z, x)
-        comp_out[p] = k
+            kn.block_components(xs, nb, ch, dhat[p0:p0 + nb], W, a, e, F, tau, kb, c, free, ks)
+            for q in range(nb):
+                k = ks[q]
+                kn.hidden_probs(a[q], e[q], k * H, H, prob)
+                n = kn.sample_hidden(prob, kb[q], c + 1, idx)
+                kn.visible_mean(ch[q, k], Wt[k], idx, n, xs[q])
+        for q in range(nb):
+            comp_out[p0 + q] = ks[q]
 
 
 def _params_of(model) -> tuple[Params, np.ndarray]:

@@ -57,34 +57,46 @@ KERNELS = ("fused", "blas")
 
 @pjit
 def _cd_fused(X, chat, dhat, W, Wt, labels, keys, M, tau, kpos, ppos, xneg, kneg, pneg):
-    """Steps 1–8 for every window b (parallel over b; each writes only row b of the outputs)."""
+    """Steps 1–8 for every window, in blocks of kn.BLOCK windows (parallel over blocks; a block
+    writes only its own rows of the outputs, and every window's numbers depend on its key alone)."""
     B = X.shape[0]
     K, D, H = W.shape
-    for b in prange(B):
-        a = np.empty(K * H)
-        e = np.empty(K * H)
-        F = np.empty(K)
-        z = np.empty(H)
-        key = keys[b]
-        x = xneg[b]
-        lab = labels[b]
-        if lab >= 0:                                   # labelled positive phase
-            k = lab
-            kn.hidden_input(X[b], dhat[b, k], W[k], a, k * H)
-            kn.exp_neg_abs(a, k * H, (k + 1) * H, e)
-        else:                                          # step 1
-            k = kn.gibbs_component(X[b], chat[b], dhat[b], W, a, e, F, tau, key, 0)
-        kpos[b] = k
-        kn.hidden_probs(a, e, k * H, H, ppos[b])       # step 3
-        kn.sample_hidden(ppos[b], key, 1, z)           # step 2
+    NB = kn.BLOCK
+    free = np.full(NB, -1, np.int64)
+    for blk in prange((B + NB - 1) // NB):
+        b0 = blk * NB
+        nb = min(NB, B - b0)
+        a = np.empty((NB, K * H))
+        e = np.empty((NB, K * H))
+        F = np.empty((NB, K))
+        idx = np.empty((NB, H), np.int64)
+        na = np.empty(NB, np.int64)
+        ks = np.empty(NB, np.int64)
+        xs = xneg[b0:b0 + nb]
+        ch = chat[b0:b0 + nb]
+        kb = keys[b0:b0 + nb]
+        # steps 1-3: positive phase (component fixed to the label where labels >= 0)
+        kn.block_components(X[b0:b0 + nb], nb, ch, dhat[b0:b0 + nb], W, a, e, F, tau, kb, 0,
+                            labels[b0:b0 + nb], ks)
+        for q in range(nb):
+            k = ks[q]
+            kpos[b0 + q] = k
+            kn.hidden_probs(a[q], e[q], k * H, H, ppos[b0 + q])
+            na[q] = kn.sample_hidden(ppos[b0 + q], kb[q], 1, idx[q])
+        # steps 4-7: M alternations
         for m in range(1, M + 1):
             c = m * (H + 1)
-            kn.visible_mean(chat[b, k], Wt[k], z, x)   # step 4
-            k = kn.gibbs_component(x, chat[b], dhat[b], W, a, e, F, tau, key, c)   # step 5
-            kn.hidden_probs(a, e, k * H, H, pneg[b])
-            if m < M:
-                kn.sample_hidden(pneg[b], key, c + 1, z)   # step 6
-        kneg[b] = k
+            for q in range(nb):
+                k = ks[q]
+                kn.visible_mean(ch[q, k], Wt[k], idx[q], na[q], xs[q])
+            kn.block_components(xs, nb, ch, dhat[b0:b0 + nb], W, a, e, F, tau, kb, c, free, ks)
+            for q in range(nb):
+                k = ks[q]
+                kn.hidden_probs(a[q], e[q], k * H, H, pneg[b0 + q])
+                if m < M:
+                    na[q] = kn.sample_hidden(pneg[b0 + q], kb[q], c + 1, idx[q])
+        for q in range(nb):
+            kneg[b0 + q] = ks[q]
 
 
 @njit

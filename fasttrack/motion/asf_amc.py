@@ -203,10 +203,12 @@ def read_asf(path, units_mm: float | None = None, up: str | None = None, forward
     for b in bones:
         if b.name in by_name or b.name == "root":
             _err(name, b.line, f"bone name {b.name!r} is used twice")
-        if abs(np.linalg.norm(b.direction) - 1.0) > 1e-3 and b.length > 0:
-            if np.linalg.norm(b.direction) < 1e-9:
-                _err(name, b.line, f"bone {b.name!r} has a zero direction")
-            b.direction = b.direction / np.linalg.norm(b.direction)
+        nd = np.linalg.norm(b.direction)
+        if nd < 1e-9:
+            if b.length > 0:
+                _err(name, b.line, f"bone {b.name!r} has a zero direction (give a unit 'direction')")
+        else:
+            b.direction = b.direction / nd          # the file's directions are unit up to ~1e-6
         by_name[b.name] = b
     children: dict[str, list[str]] = {}
     parent_of: dict[str, str] = {}

@@ -13,6 +13,7 @@ axis closest to ankle-midpoint → head-top in the rest pose and the forward axi
 to ankle → toe; otherwise Y up and +Z forward (the usual BVH custom). The unit is inferred from
 the rest stature: of mm, cm, m, inch and the CMU unit (1/0.45 inch, the cgspeed CMU
 conversion), the one giving a stature closest to 1.7 m (log scale); ``units_mm`` overrides it.
+The rate ``1 / Frame Time`` is snapped to the nearest integer when within 1e-4 of it.
 
 Errors name the file and line: ``02_01.bvh: line 57: expected 'OFFSET', got 'OFSET'``.
 """
@@ -32,6 +33,9 @@ from .skeleton import (CMU_UNIT_MM, MM_PER_INCH, Clip, Skeleton, axes_indices, a
 UNIT_CANDIDATES = {"mm": 1.0, "cm": 10.0, "m": 1000.0, "inch": MM_PER_INCH, "cmu": CMU_UNIT_MM}
 #: the stature the unit inference aims at (mm)
 TYPICAL_STATURE_MM = 1700.0
+
+#: relative tolerance for snapping 1 / Frame Time onto an integer rate (BVH stores ~7 digits)
+FPS_SNAP = 1e-4
 
 _ROT = {"xrotation": "x", "yrotation": "y", "zrotation": "z"}
 _POS = {"xposition": 0, "yposition": 1, "zposition": 2}
@@ -219,6 +223,7 @@ def read_bvh(path, units_mm: float | None = None, up: str | None = None, forward
     k = ln
     while k < len(lines) and not lines[k].strip():
         k += 1
+    frames_line = k + 1
     v = header(k, "Frames:")
     try:
         n_frames = int(v)
@@ -249,7 +254,7 @@ def read_bvh(path, units_mm: float | None = None, up: str | None = None, forward
             data = None
     if data is None:   # locate the first bad row
         if len(rows) < n_frames:
-            raise InputError(f"{name}: line {len(lines)}: expected {n_frames} frames (Frames: line {k}), "
+            raise InputError(f"{name}: line {len(lines)}: expected {n_frames} frames (Frames: line {frames_line}), "
                              f"found {len(rows)} (file truncated? fix the Frames: count)")
         for i, r in rows:
             toks = r.split()
@@ -306,8 +311,14 @@ def read_bvh(path, units_mm: float | None = None, up: str | None = None, forward
     R = S @ R @ S.T
     skel = Skeleton(names=tuple(names), parents=np.array(parents, dtype=np.int64),
                     offsets=(offsets @ S.T) * units_mm, end_sites=(ends @ S.T) * units_mm, family=family)
-    return Clip(skeleton=skel, fps=1.0 / dt, rotations=R, root_translation=(root_t @ S.T) * units_mm,
+    return Clip(skeleton=skel, fps=snap_fps(1.0 / dt), rotations=R, root_translation=(root_t @ S.T) * units_mm,
                 source=str(path))
+
+
+def snap_fps(fps: float) -> float:
+    """A rate within :data:`FPS_SNAP` (relative) of an integer is that integer (``Frame Time: .0083333`` → 120)."""
+    r = round(fps)
+    return float(r) if r > 0 and abs(fps - r) <= FPS_SNAP * r else float(fps)
 
 
 def _is_float(t: str) -> bool:
@@ -318,7 +329,7 @@ def _is_float(t: str) -> bool:
         return False
 
 
-def write_bvh(path, clip: Clip, orders="ZYX", units_mm: float = 10.0, decimals: int = 9) -> None:
+def write_bvh(path, clip: Clip, orders="ZYX", units_mm: float = 10.0, decimals: int = 10) -> None:
     """Write ``clip`` as a Y-up BVH (the inverse of :func:`read_bvh`'s axis map), atomically.
 
     ``orders`` is one Euler axis string for every joint or a sequence of J strings (the joint's
@@ -337,8 +348,10 @@ def write_bvh(path, clip: Clip, orders="ZYX", units_mm: float = 10.0, decimals: 
     fmt = f"{{:.{decimals}g}}"
     kids = [sk.children(j) for j in range(J)]
     out = ["HIERARCHY"]
+    dfs = []                             # the file's joint (and channel) order
 
     def emit(j, depth):
+        dfs.append(j)
         ind = "\t" * depth
         kw = "ROOT" if sk.parents[j] < 0 else "JOINT"
         out.append(f"{ind}{kw} {sk.names[j]}")
@@ -362,7 +375,7 @@ def write_bvh(path, clip: Clip, orders="ZYX", units_mm: float = 10.0, decimals: 
     out.append(f"Frames: {clip.n_frames}")
     out.append(f"Frame Time: {1.0 / clip.fps:.12g}")
     cols = []
-    for j in range(J):
+    for j in dfs:
         if sk.parents[j] < 0:
             cols.append(((clip.root_translation / units_mm) @ S))
         prin, _ = matrix_to_euler(Rf[:, j], order_list[j])

@@ -18,7 +18,7 @@ from ..errors import InputError
 from .skeleton import Clip, matrix_to_quat, quat_to_matrix, slerp
 
 #: frame-time positions within this fraction of a frame of an input frame snap onto it
-SNAP = 1e-9
+SNAP = 1e-6
 
 
 def sample_positions(n_frames: int, fps_in: float, fps_out: float) -> tuple[np.ndarray, np.ndarray]:

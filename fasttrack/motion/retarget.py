@@ -33,13 +33,11 @@ The ground-truth markers are the source points, and ``residual_mm`` is
 """
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass, field
-from pathlib import Path
 
 import numpy as np
-from numba import prange
-
-from .._jit import njit, pjit
+from .._jit import njit
 from ..body.kinematics import forward_kinematics, markers as fk_markers
 from ..body.model import (DOF_AXIS, DOF_LOWER, DOF_UPPER, FRAME_DOF_COUNT, FRAME_DOF_START, FRAME_INDEX,
                           FRAME_PARENT, FRAMES, LENGTH_TABLE, MARKERS, N_DOF, N_FRAMES, BodyShape,
@@ -335,7 +333,6 @@ def retarget(clip: Clip) -> Retargeted:
     idx, axes = _frame_dofs(0)
     poses[:, idx] = _euler3(axes, T0, DOF_LOWER[idx], DOF_UPPER[idx])
     poses[:, 0:3] = m["pelvis"]
-    R[:, 0] = T0   # refined below from the angles
     R[:, 0] = _dof_rotation(axes, poses[:, idx])
     t[:, 0] = m["pelvis"]
 
@@ -459,5 +456,5 @@ def load_take(path, fps: float | None, skeleton=None, name=None) -> Retargeted:
         clip = resample(clip, fps)
     ret = retarget(clip)
     if name is not None:
-        ret = Retargeted(**{**ret.__dict__, "name": str(name)})
+        ret = dataclasses.replace(ret, name=str(name))
     return ret

@@ -45,12 +45,12 @@ WIDTH_TABLE = {
     "shin": (0.032, 0.022),
     "foot": (0.023, 0.019),
     "toes": (0.018, 0.013),
-    "lower_spine": (0.060, 0.060),
-    "mid_spine": (0.060, 0.062),
-    "upper_spine": (0.062, 0.045),
+    "lower_spine": (0.050, 0.050),
+    "mid_spine": (0.050, 0.052),
+    "upper_spine": (0.052, 0.040),
     "neck": (0.030, 0.028),
     "head": None,
-    "clavicle": (0.036, 0.034),
+    "clavicle": (0.026, 0.031),
     "upper_arm": (0.028, 0.023),
     "forearm": (0.022, 0.017),
     "hand": (0.018, 0.017),
@@ -107,10 +107,10 @@ HEAD_SEMI = (0.058, 0.046, 0.068)
 HAIR_SEMI = (0.058, 0.049, 0.062)
 HAIR_SHIFT = (-0.012, 0.0, 0.013)        # hair-cap centre offset from the head centre (fwd, lat, up), × H
 PELVIS_FWD, PELVIS_UP, PELVIS_LAT_PAD = 0.062, 0.068, 0.045
-ABDOMEN_FWD, ABDOMEN_LAT = 0.058, 0.80   # lateral: fraction of the mean of pelvis and chest lateral semi-axes
-CHEST_FWD, CHEST_LAT = 0.066, 0.46       # lateral: fraction of the shoulder-joint distance
-CHEST_AT, CHEST_UP = 0.64, 0.38          # centre and vertical semi-axis along root → neck base, fraction of it
-ABDOMEN_AT, ABDOMEN_UP = 0.30, 0.30
+ABDOMEN_FWD, ABDOMEN_LAT = 0.055, 0.92   # lateral: fraction of the mean of pelvis and chest lateral semi-axes
+CHEST_FWD, CHEST_LAT = 0.060, 0.42       # lateral: fraction of the shoulder-joint distance
+CHEST_AT, CHEST_UP = 0.52, 0.56          # centre and vertical semi-axis along root → neck base, fraction of it
+ABDOMEN_AT, ABDOMEN_UP = 0.18, 0.42
 HEEL_EXTENSION = 0.18                    # the foot capsule starts this fraction of its length behind the ankle
 MIN_BONE_MM = 1.0                        # shorter segments (coincident joints) get no capsule
 
@@ -278,8 +278,11 @@ def skeleton_segments(skeleton) -> list[Segment]:
         named = names[p] if by_start else names[j]
         segs.append(Segment(p, j, bone_kind(named, family) or "", named))
     for j in range(J):
-        if np.linalg.norm(ends[j]) >= MIN_BONE_MM:
-            segs.append(Segment(j, -1, bone_kind(names[j], family) or "", names[j]))
+        if np.linalg.norm(ends[j]) < MIN_BONE_MM:
+            continue
+        if any(np.allclose(offsets[c], ends[j], atol=1e-6) for c in children[j]):
+            continue                        # ASF: the end site is the bone the child already spans
+        segs.append(Segment(j, -1, bone_kind(names[j], family) or "", names[j]))
     return segs
 
 
@@ -301,13 +304,22 @@ def rest_positions(skeleton) -> tuple[np.ndarray, np.ndarray]:
     return P, ends
 
 
-def stature(skeleton) -> float:
-    """The rest skeleton's height (mm): vertical extent of joints and end sites."""
-    P, E = rest_positions(skeleton)
-    z = np.concatenate([P[:, 2], E[:, 2]])
-    H = float(z.max() - z.min())
-    if H <= 0:
-        raise InputError("actor: the source skeleton has zero height at rest; check its offsets")
+def stature(skeleton, R=None, t=None) -> float:
+    """The subject's height H (mm) that scales the width table.
+
+    With a motion (global rotations R (F, J, 3, 3), positions t (F, J, 3)): the 90th percentile over
+    frames of the vertical extent of joints and end sites. Without: the rest skeleton's extent.
+    """
+    if t is None:
+        P, E = rest_positions(skeleton)
+        z = np.concatenate([P[:, 2], E[:, 2]])
+        H = float(z.max() - z.min())
+    else:
+        E = t + np.einsum("fjab,jb->fja", R, np.asarray(skeleton.end_sites, dtype=np.float64))
+        z = np.concatenate([t[..., 2], E[..., 2]], axis=1)
+        H = float(np.percentile(z.max(1) - z.min(1), 90))
+    if not H > 0:
+        raise InputError("actor: the source skeleton has zero height; check its offsets")
     return H
 
 
@@ -321,7 +333,7 @@ def build_actor(skeleton, R, t, clothing, with_ellipsoids: bool = True) -> Solid
     F, J = t.shape[:2]
     if R.shape != (F, J, 3, 3):
         raise ValueError(f"rotations must have shape {(F, J, 3, 3)}, got {R.shape}")
-    H = stature(skeleton)
+    H = stature(skeleton, R, t)
     ends_local = np.asarray(getattr(skeleton, "end_sites", np.zeros((J, 3))), dtype=np.float64)
     segs = skeleton_segments(skeleton)
     if not segs:

@@ -18,9 +18,10 @@ distortion of the image is exactly the camera's.
   pinhole bounding rectangle of its bounding box, padded — and kept where it is
   nearer than s_bg; same Lambertian shading. Floor shadow: a visible floor point
   p is darkened by ``1 − shadow_darkness`` when the ray p + s l hits a solid.
-* Sensor: grey cameras take luma (0.299, 0.587, 0.114), then a Gaussian blur,
-  then Gaussian noise of ``noise_sigma`` grey levels drawn from a Generator
-  per (camera, frame), then rounding to uint8 (BGR order for colour).
+* Sensor: grey cameras take luma (0.299, 0.587, 0.114) (colour ones BGR, OpenCV's
+  order), scaled to 0..255; then a Gaussian blur, then Gaussian noise of
+  ``noise_sigma`` grey levels from a Generator per (camera, frame), then rounding
+  to uint8.
 
 Kernels: the public functions validate and allocate; ``_plate_kernel`` and
 ``_actor_kernel`` are ``prange`` drivers over image rows; the per-row and
@@ -311,7 +312,7 @@ def _actor_row(y, rays, origin, kind, prm, albedo, rects, c0, c1, bg_depth, ligh
         _, nx, ny, nz = _hit_solid(kind[s], prm[s], ox, oy, oz, rays[y, c, 0], rays[y, c, 1], rays[y, c, 2])
         lam = nx * light[0] + ny * light[1] + nz * light[2]
         shade = ambient + diffuse * (lam if lam > 0.0 else 0.0)
-        for k in range(3):
+        for k in range(img.shape[2]):
             img[y, c, k] = albedo[s, k] * shade
         mask[y, c] = 1
 
@@ -330,7 +331,7 @@ def _shadow_row(y, rays, origin, kind, prm, srects, c0, c1, bg_depth, bg_floor, 
                 continue
             th, _, _, _ = _hit_solid(kind[s], prm[s], px, py, pz, light[0], light[1], light[2])
             if th > 0.0:
-                for k in range(3):
+                for k in range(img.shape[2]):
                     img[y, c, k] *= factor
                 break
 
@@ -665,10 +666,22 @@ def _plate_kernel(rays, origin, boxes, colours, style, floor, floor_style, tiles
 
 @dataclass(frozen=True)
 class Plate:
-    """A camera's background: colour (H, W, 3) RGB float64, ray depth (H, W) mm, floor flag (H, W) uint8."""
+    """A camera's background: colour (H, W, 3) RGB in [0, 1], ray depth (H, W) mm, floor flag (H, W) uint8,
+    and ``image`` (H, W, C) float32 in sensor space (see :func:`to_sensor`)."""
     colour: np.ndarray
     depth: np.ndarray
     floor: np.ndarray
+    image: np.ndarray
+
+
+def to_sensor(rgb: np.ndarray, grey: bool) -> np.ndarray:
+    """RGB in [0, 1] (..., 3) → sensor values in [0, 255] (..., C): grey = 255 · luma (C = 1), else 255 · BGR.
+
+    Image buffers are float32 (geometry stays float64): blur and the per-frame copies run twice as fast.
+    """
+    x = rgb @ LUMA if grey else rgb[..., ::-1]
+    x = np.asarray(x * 255.0, dtype=np.float32)
+    return np.ascontiguousarray(x[..., None] if grey else x)
 
 
 def render_plate(view: CameraView, scene: Scene, light: Light) -> Plate:
@@ -681,7 +694,7 @@ def render_plate(view: CameraView, scene: Scene, light: Light) -> Plate:
                   _arr(scene.floor), _arr(scene.floor_style), _arr(scene.tiles), _arr(scene.grain),
                   _arr(light.direction), float(light.ambient), float(light.diffuse), float(light.shadow_factor),
                   img, depth, floor)
-    return Plate(img, depth, floor)
+    return Plate(img, depth, floor, to_sensor(img, view.camera.grey))
 
 
 # ----------------------------------------------------------------------------------------------
@@ -703,7 +716,7 @@ def shadow_corners(corners: np.ndarray, light: Light) -> np.ndarray:
 
 def render_actor(view: CameraView, plate: Plate, solids: Solids, f: int, light: Light, shadow: bool = True,
                  bounded: bool = True) -> tuple[np.ndarray, np.ndarray]:
-    """Frame ``f`` of ``solids`` over ``plate``: (colour (H, W, 3) float64, actor mask (H, W) uint8).
+    """Frame ``f`` of ``solids`` over ``plate``: (sensor image (H, W, C) float32, actor mask (H, W) uint8).
 
     ``bounded=False`` intersects every solid over the whole image (a reference for the rectangles).
     """
@@ -716,7 +729,8 @@ def render_actor(view: CameraView, plate: Plate, solids: Solids, f: int, light: 
     do_shadow = shadow and light.direction[2] > 0
     srects = (view.rects(shadow_corners(corners, light)) if bounded else full) if do_shadow else \
         np.zeros_like(rects)
-    img = plate.colour.copy()
+    img = plate.image.copy()
+    albedo = np.ascontiguousarray(to_sensor(solids.albedo, cam.grey), dtype=np.float64)
     mask = np.zeros((H, W), dtype=np.uint8)
     zbuf = np.empty((H, W))
     ibuf = np.empty((H, W), dtype=np.int64)
@@ -724,22 +738,55 @@ def render_actor(view: CameraView, plate: Plate, solids: Solids, f: int, light: 
     spans = [(b[1], b[3]) for b in (box, sbox) if b[3] > b[1] and b[2] > b[0]]
     lo = min(s[0] for s in spans) if spans else 0
     hi = max(s[1] for s in spans) if spans else 0
-    _actor_kernel(view.rays, view.origin, solids.kind, prm, solids.albedo, rects, srects, box, sbox,
+    _actor_kernel(view.rays, view.origin, solids.kind, prm, albedo, rects, srects, box, sbox,
                   int(lo), int(hi), plate.depth, plate.floor, _arr(light.direction), float(light.ambient),
                   float(light.diffuse), float(light.shadow_factor), img, mask, zbuf, ibuf)
     return img, mask
 
 
-def sensor(img: np.ndarray, grey: bool, blur_sigma: float, noise_sigma: float, rng: np.random.Generator
-           ) -> np.ndarray:
-    """RGB float image in [0, 1] → uint8 (H, W) for grey cameras or (H, W, 3) BGR: luma, blur, noise, round."""
-    x = img @ LUMA if grey else img[..., ::-1]
-    x = np.ascontiguousarray(x * 255.0)
+#: inverse normal CDF at the centres of 2¹⁶ equal-probability bins: noise = NORMAL_TABLE[16-bit uniform]
+NORMAL_TABLE = None
+
+
+def _normal_table() -> np.ndarray:
+    global NORMAL_TABLE
+    if NORMAL_TABLE is None:
+        from scipy.special import ndtri
+        NORMAL_TABLE = np.ascontiguousarray(ndtri((np.arange(65536) + 0.5) / 65536.0), dtype=np.float32)
+    return NORMAL_TABLE
+
+
+@njit
+def _quantise_row(y, x, u, table, sigma, out):
+    W, C = x.shape[1], x.shape[2]
+    for c in range(W):
+        for k in range(C):
+            v = np.floor(x[y, c, k] + sigma * table[u[y, c, k]] + np.float32(0.5))
+            out[y, c, k] = 0 if v < 0 else (255 if v > 255 else np.uint8(v))
+
+
+@pjit
+def _quantise_kernel(x, u, table, sigma, out):
+    """out = clip(round(x + σ Φ⁻¹(u)), 0, 255) with u 16-bit uniforms drawn outside."""
+    for y in prange(x.shape[0]):
+        _quantise_row(y, x, u, table, sigma, out)
+
+
+def sensor(img: np.ndarray, blur_sigma: float, noise_sigma: float, rng: np.random.Generator) -> np.ndarray:
+    """Sensor image (H, W, C) float32 → uint8 (H, W) if C = 1 else (H, W, 3): blur, Gaussian noise, round.
+
+    Noise is N(0, noise_sigma²) per pixel and channel, sampled by inverting the normal CDF at
+    16-bit uniforms from ``rng`` (so its tails stop at ±4.3σ).
+    """
+    x = img
     if blur_sigma > 0:
-        x = cv2.GaussianBlur(x, (0, 0), blur_sigma, borderType=cv2.BORDER_REFLECT)
-    if noise_sigma > 0:
-        x += noise_sigma * rng.standard_normal(x.shape)
-    return np.clip(np.rint(x), 0, 255).astype(np.uint8)
+        x = cv2.GaussianBlur(img, (0, 0), blur_sigma, borderType=cv2.BORDER_REFLECT)
+        x = x.reshape(img.shape)
+    x = np.ascontiguousarray(x, dtype=np.float32)
+    u = rng.integers(0, 65536, size=x.shape, dtype=np.uint16)
+    out = np.empty(x.shape, dtype=np.uint8)
+    _quantise_kernel(x, u, _normal_table(), np.float32(noise_sigma), out)
+    return out[..., 0] if out.shape[2] == 1 else out
 
 
 # ----------------------------------------------------------------------------------------------
@@ -779,16 +826,15 @@ class Studio:
         images, masks = [], []
         for i in (range(len(self.views)) if index is None else index):
             img, mask = render_actor(self.views[i], self.plates[i], solids, f, self.light, st.shadow)
-            images.append(sensor(img, self.cameras[i].grey, st.blur_sigma, st.noise_sigma,
-                                 stream(st.seed, STREAM_FRAME, i, n)))
+            images.append(sensor(img, st.blur_sigma, st.noise_sigma, stream(st.seed, STREAM_FRAME, i, n)))
             masks.append(mask)
         return images, masks
 
     def plate_frames(self, i: int, count: int) -> list[np.ndarray]:
         """``count`` noisy frames of camera ``i``'s empty studio."""
         st = self.settings
-        return [sensor(self.plates[i].colour, self.cameras[i].grey, st.blur_sigma, st.noise_sigma,
-                       stream(st.seed, STREAM_PLATE, i, k)) for k in range(count)]
+        return [sensor(self.plates[i].image, st.blur_sigma, st.noise_sigma, stream(st.seed, STREAM_PLATE, i, k))
+                for k in range(count)]
 
 
 # ----------------------------------------------------------------------------------------------

@@ -28,7 +28,7 @@ Paths in a rig file are relative to the file's folder.
 from __future__ import annotations
 
 import json
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any, Optional
 
@@ -37,6 +37,7 @@ import yaml
 
 from ..config import bounded, from_dict
 from ..errors import InputError
+from ..vision.calibration import read_camera
 from ..vision.camera import Camera, look_at
 
 PRESETS = ("humaneva", "quad")
@@ -173,10 +174,8 @@ def _camera_from_spec(spec: CameraSpec, file: str, key: str, index: int) -> Came
     if len(kc) != 5:
         raise InputError(f"{file}: {key}.kc: expected up to 5 numbers (k1 k2 p1 p2 k3), got {len(spec.kc)}")
     if spec.calibration is not None:
-        from .take import read_camera_file
-        cam = read_camera_file(spec.calibration, name=spec.name, width=spec.width, height=spec.height,
-                               grey=spec.grey)
-        return cam
+        cam = read_camera(spec.calibration, width=spec.width, height=spec.height, name=spec.name)
+        return replace(cam, grey=bool(spec.grey or cam.grey))
     name = spec.name or f"cam{index + 1}"
     if spec.position is not None:
         if np.linalg.norm(np.subtract(spec.target, spec.position)) < 1e-6:

@@ -1,13 +1,14 @@
 """Settings of the ``studio:`` section (owned by fasttrack.studio).
 
 The studio turns a mocap take into what a calibrated multi-camera rig records
-(DESIGN §8). Colours are linear RGB in [0, 1]; angles in degrees; noise in
-grey levels of the 8-bit output; blur in pixels.
+(DESIGN §8). Colours are RGB albedos in [0, 1] (the video stores shaded albedo
+× 255, no gamma); angles in degrees; noise in grey levels of the 8-bit output;
+blur in pixels.
 
 Example::
 
     studio:
-      rig: humaneva            # "humaneva" (4 grey + 3 colour), "quad" (the 4 grey) or a rig YAML/JSON file
+      rig: humaneva            # "humaneva" (4 grey + 3 colour) or "quad" (the 4 grey); or rig_file: my_rig.yaml
       seed: 3
       frames: 120              # render at most this many frames of the take (null: all)
       cameras: [BW1, BW2, C1]  # a subset of the rig (empty: all)
@@ -17,6 +18,7 @@ Example::
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from pathlib import Path
 from typing import Literal, Optional
 
 from ..config import bounded
@@ -37,8 +39,9 @@ class ClothingSettings:
 
 @dataclass(frozen=True)
 class StudioSettings:
-    rig: str = "humaneva"                 # preset name or a rig file (relative to the config's folder)
-    seed: int = 0                         # scene clutter, sensor noise: everything random derives from it
+    rig: str = "humaneva"                 # preset: "humaneva" or "quad" (a rig file path here: relative to cwd)
+    seed: int = 0
+    rig_file: Optional[Path] = None       # a rig YAML/JSON file (relative to the config); overrides rig                         # scene clutter, sensor noise: everything random derives from it
     fps: float = bounded(60.0, gt=0)      # camera rate; the take is resampled to it
     frames: Optional[int] = bounded(None, ge=1)          # at most this many frames (null: the whole range)
     cameras: tuple[str, ...] = ()         # subset of the rig's cameras, in this order (empty: all)

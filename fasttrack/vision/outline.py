@@ -33,7 +33,7 @@ from .._jit import njit, pjit
 from ..errors import InputError
 from .camera import Camera
 from .project import camera_point, camera_vector, image_point, pack_camera
-from .settings import COORD_LIMIT, NEAR_PLANE_MM
+from .settings import COORD_LIMIT, HULL_TOL, NEAR_PLANE_MM
 
 
 def ellipse_table(M: int) -> tuple[np.ndarray, np.ndarray]:
@@ -81,25 +81,197 @@ def convex_hull(px, py, n, order, hx, hy, hidx):
                 hidx[h] = k
                 h += 1
         return h
-    h = 0
-    for i in range(n):                      # lower chain
+    # lower chain, then upper chain; the last two hull vertices are kept in (ax, ay), (bx, by)
+    hx[0] = px[order[0]]
+    hy[0] = py[order[0]]
+    hidx[0] = order[0]
+    h = 1
+    ax = 0.0
+    ay = 0.0
+    bx = hx[0]
+    by = hy[0]
+    for i in range(1, n):                  # lower chain
         k = order[i]
-        while h >= 2 and _cross(hx[h - 2], hy[h - 2], hx[h - 1], hy[h - 1], px[k], py[k]) <= 0.0:
+        x = px[k]
+        y = py[k]
+        while h >= 2 and (bx - ax) * (y - ay) - (by - ay) * (x - ax) <= 0.0:
             h -= 1
-        hx[h] = px[k]
-        hy[h] = py[k]
+            bx = ax
+            by = ay
+            if h >= 2:
+                ax = hx[h - 2]
+                ay = hy[h - 2]
+        hx[h] = x
+        hy[h] = y
         hidx[h] = k
         h += 1
+        ax = bx
+        ay = by
+        bx = x
+        by = y
     lower = h + 1
     for i in range(n - 2, -1, -1):          # upper chain
         k = order[i]
-        while h >= lower and _cross(hx[h - 2], hy[h - 2], hx[h - 1], hy[h - 1], px[k], py[k]) <= 0.0:
+        x = px[k]
+        y = py[k]
+        while h >= lower and (bx - ax) * (y - ay) - (by - ay) * (x - ax) <= 0.0:
             h -= 1
-        hx[h] = px[k]
-        hy[h] = py[k]
+            bx = ax
+            by = ay
+            if h >= 2:
+                ax = hx[h - 2]
+                ay = hy[h - 2]
+        hx[h] = x
+        hy[h] = y
         hidx[h] = k
         h += 1
+        ax = bx
+        ay = by
+        bx = x
+        by = y
     return h - 1                            # the last point repeats the first
+
+
+@njit
+def _wrap(k, M):
+    """k mod M for k ∈ [−M, 2M)."""
+    if k >= M:
+        return k - M
+    if k < 0:
+        return k + M
+    return k
+
+
+@njit
+def _support(px, py, base, M, nx, ny):
+    """Index k < M of the polygon vertex (px, py)[base + k] farthest in direction (nx, ny)."""
+    best = 0
+    bv = px[base] * nx + py[base] * ny
+    for k in range(1, M):
+        v = px[base + k] * nx + py[base + k] * ny
+        if v > bv:
+            bv = v
+            best = k
+    return best
+
+
+@njit
+def _tangent(px, py, M, ba, sa, bb, sb, i, j):
+    """Walk the line P_i → Q_j (P at base ba, Q at base bb, orientation steps sa, sb = ±1) until the
+    neighbours of both touching vertices lie on its left; returns (i, j, converged)."""
+    for _ in range(4 * M):
+        moved = False
+        x0 = px[ba + i]
+        y0 = py[ba + i]
+        x1 = px[bb + j]
+        y1 = py[bb + j]
+        k = _wrap(i + sa, M)
+        if _cross(x0, y0, x1, y1, px[ba + k], py[ba + k]) < 0.0:
+            i = k
+            moved = True
+        else:
+            k = _wrap(i - sa, M)
+            if _cross(x0, y0, x1, y1, px[ba + k], py[ba + k]) < 0.0:
+                i = k
+                moved = True
+        x0 = px[ba + i]
+        y0 = py[ba + i]
+        k = _wrap(j + sb, M)
+        if _cross(x0, y0, x1, y1, px[bb + k], py[bb + k]) < 0.0:
+            j = k
+            moved = True
+        else:
+            k = _wrap(j - sb, M)
+            if _cross(x0, y0, x1, y1, px[bb + k], py[bb + k]) < 0.0:
+                j = k
+                moved = True
+        if not moved:
+            return i, j, True
+    return i, j, False
+
+
+@njit
+def _supports_all(px, py, n, x0, y0, x1, y1):
+    """True if every point (px, py)[:n] is on the left of (or within HULL_TOL of) the line (x0,y0)→(x1,y1)."""
+    dx = x1 - x0
+    dy = y1 - y0
+    L = math.sqrt(dx * dx + dy * dy)
+    if not (L > 0.0):
+        return False
+    lim = -HULL_TOL * L
+    for k in range(n):
+        if dx * (py[k] - y0) - dy * (px[k] - x0) < lim:
+            return False
+    return True
+
+
+@njit
+def two_polygon_hull(px, py, M, order, hx, hy, hidx):
+    """Convex hull of two convex M-gons (px, py)[0:M] and [M:2M] (each in cyclic order, either sense).
+
+    Finds the two bridges (common supporting lines) by a tangent walk from the vertices extreme
+    across the centre line, checks that each supports all 2M points, and concatenates the
+    polygons' outer arcs (counter-clockwise). Falls back to :func:`convex_hull` when a polygon is
+    degenerate or contains the other. Same outputs as :func:`convex_hull` (except that collinear
+    vertices on the arcs are kept).
+    """
+    n = 2 * M
+    area0 = 0.0
+    area1 = 0.0
+    cx0 = 0.0
+    cy0 = 0.0
+    cx1 = 0.0
+    cy1 = 0.0
+    for k in range(M):
+        k1 = k + 1 if k + 1 < M else 0
+        area0 += px[k] * py[k1] - px[k1] * py[k]
+        area1 += px[M + k] * py[M + k1] - px[M + k1] * py[M + k]
+        cx0 += px[k]
+        cy0 += py[k]
+        cx1 += px[M + k]
+        cy1 += py[M + k]
+    dx = (cx1 - cx0) / M
+    dy = (cy1 - cy0) / M
+    if area0 == 0.0 or area1 == 0.0 or (dx == 0.0 and dy == 0.0):
+        return convex_hull(px, py, n, order, hx, hy, hidx)
+    s0 = 1 if area0 > 0.0 else -1
+    s1 = 1 if area1 > 0.0 else -1
+    # bridge A_i → B_j on the right of the centre line, bridge B_k → A_l on its left
+    i = _support(px, py, 0, M, dy, -dx)
+    j = _support(px, py, M, M, dy, -dx)
+    i, j, ok1 = _tangent(px, py, M, 0, s0, M, s1, i, j)
+    k = _support(px, py, M, M, -dy, dx)
+    l = _support(px, py, 0, M, -dy, dx)
+    k, l, ok2 = _tangent(px, py, M, M, s1, 0, s0, k, l)
+    if not (ok1 and ok2 and _supports_all(px, py, n, px[i], py[i], px[M + j], py[M + j])
+            and _supports_all(px, py, n, px[M + k], py[M + k], px[l], py[l])):
+        return convex_hull(px, py, n, order, hx, hy, hidx)
+    # arcs of A from l to i and of B from j to k; a reflex turn (strong distortion) → general hull
+    h = 0
+    m = l
+    for _ in range(M):
+        hx[h] = px[m]
+        hy[h] = py[m]
+        hidx[h] = m
+        h += 1
+        if m == i:
+            break
+        m = _wrap(m + s0, M)
+    m = j
+    for _ in range(M):
+        hx[h] = px[M + m]
+        hy[h] = py[M + m]
+        hidx[h] = M + m
+        h += 1
+        if m == k:
+            break
+        m = _wrap(m + s1, M)
+    for q in range(h):
+        q1 = q + 1 if q + 1 < h else 0
+        q2 = q1 + 1 if q1 + 1 < h else 0
+        if _cross(hx[q], hy[q], hx[q1], hy[q1], hx[q2], hy[q2]) < 0.0:
+            return convex_hull(px, py, n, order, hx, hy, hidx)
+    return h
 
 
 @njit
@@ -130,7 +302,7 @@ def cone_hull(cone, radii, cam, cosp, sinp, px, py, order, hx, hy, hidx):
             i = e * M + k
             px[i] = min(max(u, -COORD_LIMIT), COORD_LIMIT)
             py[i] = min(max(v, -COORD_LIMIT), COORD_LIMIT)
-    return convex_hull(px, py, 2 * M, order, hx, hy, hidx)
+    return two_polygon_hull(px, py, M, order, hx, hy, hidx)
 
 
 @njit

@@ -88,5 +88,7 @@ NEAR_PLANE_MM = 1.0
 #: projected coordinates are clamped to ±COORD_LIMIT pixels before integer conversion (far-off or
 #: badly distorted points must not overflow the scanline arithmetic)
 COORD_LIMIT = 1.0e6
+#: a hull bridge must leave every sample point on its left within this distance (pixels)
+HULL_TOL = 1.0e-7
 #: particles per scratch chunk of the parallel likelihood driver (results do not depend on it)
 CHUNK = 8

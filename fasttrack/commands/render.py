@@ -1,0 +1,42 @@
+"""``fasttrack render CONFIG [--out DIR] [--frames N]``: render the studio take of a config.
+
+Reads the config's ``studio:`` section and the first sequence of ``data.test`` (file, label,
+start, stop), renders every camera of the rig with a progress line per frame, and writes the
+take folder (video, background plates, calibration, truth.h5, contact sheet) to
+``<output>/take`` or ``--out``.
+"""
+from __future__ import annotations
+
+import sys
+import time
+
+HELP = "render the synthetic studio take (multi-view video, plates, calibration, ground truth) of a config"
+
+
+def add_arguments(p):
+    p.add_argument("config", help="YAML config (its studio: section and first data.test sequence)")
+    p.add_argument("--out", default=None, metavar="DIR", help="take folder (default: <output>/take)")
+    p.add_argument("--frames", type=int, default=None, metavar="N", help="render at most N frames")
+
+
+def main(args) -> int:
+    from .._jit import set_threads
+    from ..config import load_config
+    from ..errors import InputError
+    from ..studio.take import render_take
+
+    if args.frames is not None and args.frames < 1:
+        raise InputError(f"--frames: must be at least 1, got {args.frames}")
+    cfg = load_config(args.config)
+    set_threads(cfg.threads)
+    t0 = time.perf_counter()
+
+    def progress(line):
+        print(line, file=sys.stderr, flush=True)
+
+    take = render_take(cfg, args.out, progress=progress, frames=args.frames)
+    el = time.perf_counter() - t0
+    n = take.n_frames * len(take.cameras)
+    print(f"{take.path}: {take.n_frames} frames x {len(take.cameras)} cameras "
+          f"({', '.join(take.names)}) in {el:.1f} s ({n / el:.1f} camera-frames/s including setup)")
+    return 0
