@@ -20,6 +20,7 @@ from __future__ import annotations
 
 import dataclasses
 import difflib
+import os
 import types
 import typing
 from dataclasses import dataclass, field
@@ -135,7 +136,7 @@ def _convert(value, tp, file, keypath, base: Path):
         if not isinstance(value, str):
             _fail(file, keypath, f"expected a path, got {value!r}")
         p = Path(value).expanduser()
-        return p if p.is_absolute() else (base / p)
+        return Path(os.path.normpath(p if p.is_absolute() else (base / p)))
     raise TypeError(f"unsupported settings type {tp!r} at {keypath}")
 
 

@@ -507,7 +507,8 @@ def collect(cfg, paths, progress=log, overlay: bool = True) -> Path:
         notes.insert(0, "The test sequence is a synthetic join of two takes with a short blend (flagged as joined).")
     report = write_report(out / "report.md", errors, title=f"{cfg.name}", segments=segments,
                           lost_mm=cfg.evaluation.lost_mm, lost_frames=cfg.evaluation.lost_frames,
-                          notes=notes, figures=figures, config_text=dump_config(cfg))
+                          notes=notes, figures=figures, config_text=dump_config(cfg),
+                          frame_offset=int(frames[0]))
     with atomic_path(out / "results.h5") as tmp, h5py.File(tmp, "w") as f:
         f.attrs["config"] = dump_config(cfg)
         f.attrs["version"] = __version__

@@ -1,0 +1,52 @@
+"""``fasttrack train CONFIG``: train the config's motion model (CRBM / imCRBM) on ``data.train``.
+
+Writes ``<output>/model.h5`` (atomically) with the parameters, the normaliser, the order, the
+component labels, the resolved config and the versions; checkpoints every
+``model.checkpoint_every`` epochs to ``<output>/checkpoint.h5``, from which ``--resume``
+continues an interrupted run exactly (same random numbers). Progress goes to stderr.
+"""
+from __future__ import annotations
+
+import dataclasses
+import sys
+from pathlib import Path
+
+HELP = "train the config's CRBM / imCRBM motion model on data.train (writes <output>/model.h5)"
+
+
+def add_arguments(p):
+    p.add_argument("config", help="YAML config")
+    p.add_argument("--resume", action="store_true", help="continue from <output>/checkpoint.h5")
+    p.add_argument("--epochs", type=int, default=None, help="override model.epochs")
+    p.add_argument("--out", default=None, help="model file (default <output>/model.h5)")
+    p.add_argument("--quiet", action="store_true", help="no progress lines")
+
+
+def _log(msg: str) -> None:
+    print(msg, file=sys.stderr, flush=True)
+
+
+def main(args) -> int:
+    from .._jit import set_threads
+    from ..config import load_config
+    from ..errors import InputError
+    from ..models.train import train_from_data
+
+    cfg = load_config(args.config)
+    set_threads(cfg.threads)
+    ms = cfg.model
+    if args.epochs is not None:
+        if args.epochs < 1:
+            raise InputError(f"--epochs: must be >= 1, got {args.epochs}")
+        ms = dataclasses.replace(ms, epochs=args.epochs)
+    if not cfg.data.train:
+        raise InputError(f"{args.config}: data.train: no training takes; list at least one under data.train")
+    out = Path(args.out) if args.out else Path(cfg.output) / "model.h5"
+    if not args.quiet:
+        kind = "CRBM" if ms.components == 1 else f"imCRBM-{ms.components}{'L' if ms.labelled else 'U'}"
+        _log(f"train: {kind}, H={ms.hidden}, order {ms.order}, CD-{ms.cd_steps}, {ms.epochs} epochs "
+             f"-> {out}" + (" (resuming)" if args.resume else ""))
+    model = train_from_data(cfg, ms, out, progress=None if args.quiet else _log, resume=args.resume)
+    last = f"{model.recon[-1]:.4g}" if model.recon.size else "n/a"
+    print(f"{out}: {model!r}, final reconstruction error {last}")
+    return 0

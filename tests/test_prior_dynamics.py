@@ -1,0 +1,79 @@
+"""PriorDynamics: the augmented state of an order-N prior (histories follow poses; start-up growth)."""
+import numpy as np
+
+from fasttrack.body.model import DOF_INDEX, rest_pose
+from fasttrack.models.model import MotionModel
+from fasttrack.models.params import init_params
+from fasttrack.motion.representation import Normalizer, step_to_invariant, to_invariant
+from fasttrack.tracking.filters import take
+from fasttrack.tracking.prior_dynamics import PriorDynamics
+
+
+def model(order, K=1, seed=0):
+    rng = np.random.default_rng(seed)
+    p = init_params(K, 40, 8, order, rng)
+    return MotionModel(p, normalizer=Normalizer(rng.normal(0, 0.1, 40), rng.uniform(0.5, 2.0, 40)))
+
+
+def walk(T=5):
+    x = np.repeat(rest_pose()[None], T, axis=0)
+    x[:, DOF_INDEX["root_x"]] += 20.0 * np.arange(T)
+    x[:, DOF_INDEX["root_yaw"]] = 0.1 * np.arange(T)
+    return x
+
+
+def test_history_is_the_normalised_invariant_of_the_kept_poses():
+    m = model(3)
+    dyn = PriorDynamics(m, np.zeros(40), gibbs_steps=2)
+    x = walk(4)
+    s = dyn.init(x, 5, np.random.default_rng(1))
+    h = dyn.history(m, s["poses"], s["past"])
+    inv = to_invariant(x)[::-1]                       # newest first: steps 3←2, 2←1, 1←0
+    np.testing.assert_allclose(h[0], m.normalizer.encode(inv).reshape(-1), atol=1e-12)
+
+
+def test_propagate_shifts_the_past_and_decodes_from_the_current_pose():
+    m = model(2)
+    dyn = PriorDynamics(m, np.zeros(40), gibbs_steps=3)
+    rng = np.random.default_rng(2)
+    s = dyn.init(walk(3), 4, rng)
+    s2 = dyn.propagate(s, rng)
+    np.testing.assert_array_equal(s2["past"][:, 0], s["poses"])
+    np.testing.assert_array_equal(s2["past"][:, 1], s["past"][:, 0])
+    # the step the model predicted, re-encoded, is what the next history will read
+    z = m.normalizer.encode(step_to_invariant(s2["poses"], s["poses"]))
+    h2 = dyn.history(m, s2["poses"], s2["past"])
+    np.testing.assert_allclose(h2[:, :40], z, atol=1e-10)
+
+
+def test_histories_follow_particles_through_resampling():
+    m = model(2)
+    dyn = PriorDynamics(m, np.full(40, 0.01), gibbs_steps=2)
+    rng = np.random.default_rng(3)
+    s = dyn.propagate(dyn.init(walk(3), 6, rng), rng)
+    A = np.array([5, 5, 0, 2, 2, 2])
+    r = take(s, A)
+    for i, a in enumerate(A):
+        np.testing.assert_array_equal(r["poses"][i], s["poses"][a])
+        np.testing.assert_array_equal(r["past"][i], s["past"][a])
+
+
+def test_short_history_uses_the_lower_order_model_until_grown():
+    high, low = model(3, seed=4), model(1, seed=5)
+    calls = []
+
+    class Spy:
+        def __init__(self, m, name):
+            self.m, self.name = m, name
+            self.order, self.normalizer, self.components = m.order, m.normalizer, m.components
+
+        def predict(self, h, G, tau, rng):
+            calls.append((self.name, h.shape[1]))
+            return self.m.predict(h, G, tau, rng)
+
+    dyn = PriorDynamics(Spy(high, "high"), np.zeros(40), gibbs_steps=1, lower=Spy(low, "low"))
+    rng = np.random.default_rng(6)
+    s = dyn.init(walk(2), 3, rng)                     # two true frames: one known velocity
+    for _ in range(3):
+        s = dyn.propagate(s, rng)
+    assert calls == [("low", 40), ("low", 40), ("high", 120)]
