@@ -19,7 +19,7 @@ data:
 model:
   hidden: 100
   order: 1
-  epochs: 1000
+  epochs: 500
 
 studio:
   rig: quad

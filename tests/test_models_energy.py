@@ -105,7 +105,8 @@ def test_kernel_hidden_probs_match_sigmoid():
     run(a, e, prob)
     from scipy.special import expit
     np.testing.assert_allclose(e, np.exp(-np.minimum(np.abs(a), 40.0)), rtol=4e-16, atol=0)
-    np.testing.assert_allclose(prob, expit(a), rtol=1e-15, atol=1e-300)
+    # σ(a) for a < EXP_FLOOR is e^EXP_FLOOR/(1 + e^EXP_FLOOR): an absolute error below 4.3e-18
+    np.testing.assert_allclose(prob, expit(a), rtol=1e-15, atol=4.3e-18)
 
 
 @pytest.mark.parametrize("K,D,H,N", [(2, 2, 3, 1), (3, 1, 4, 2)])

@@ -21,7 +21,6 @@ from fasttrack.studio.take import Truth, load_take_folder, read_video, write_tak
 from fasttrack.vision.camera import look_at
 
 ROOT = Path(__file__).resolve().parents[1]
-SMALL = dict(width=96, height=72)
 
 
 def small_rig(names=("BW1", "C1"), width=96, height=72) -> Rig:
@@ -42,12 +41,25 @@ def _ternary(fn, lo, hi, iters=200):
     return 0.5 * (lo + hi)
 
 
+def capsule_closest(p, a, b, ra, rb):
+    """(distance, nearest axis point): min over s in [0, 1] of |p − c(s)| − r(s), c, r linear from (a, ra) to (b, rb).
+
+    The minimiser solves w / sqrt(w² + y²) = (ra − rb) / L for the axial offset w = x − sL
+    (x, y: axial and radial coordinates of p); the function is convex in s and in p.
+    """
+    L = np.linalg.norm(b - a)
+    u = (b - a) / L
+    x = (p - a) @ u
+    y = np.linalg.norm((p - a) - x * u)
+    k = (ra - rb) / L
+    w = k * y / np.sqrt(1.0 - k * k)
+    s = min(max((x - w) / L, 0.0), 1.0)
+    c = a + s * (b - a)
+    return np.linalg.norm(p - c) - (ra + s * (rb - ra)), c
+
+
 def capsule_distance(p, a, b, ra, rb):
-    """min over s in [0, 1] of |p − (a + s(b − a))| − (ra + s(rb − ra)): convex in p and in s."""
-    def g(s):
-        return np.linalg.norm(p - (a + s * (b - a))) - (ra + s * (rb - ra))
-    s = _ternary(g, 0.0, 1.0, 100)
-    return min(g(s), g(0.0), g(1.0))
+    return capsule_closest(p, a, b, ra, rb)[0]
 
 
 def first_hit(f, o, d, tmax=1e5):
@@ -70,7 +82,7 @@ def first_hit(f, o, d, tmax=1e5):
 def test_capsule_intersection_matches_convex_reference():
     rng = np.random.default_rng(1)
     hits = misses = 0
-    for _ in range(300):
+    for _ in range(400):
         a = rng.uniform(-200, 200, 3)
         b = a + rng.normal(0, 150, 3)
         ra, rb = rng.uniform(10, 80, 2)
@@ -92,12 +104,9 @@ def test_capsule_intersection_matches_convex_reference():
             hits += 1
             p = o + t * d
             assert abs(capsule_distance(p, a, b, ra, rb)) < 1e-6
-            n = np.array([nx, ny, nz])
-            # the normal is the gradient of the distance function (outward, unit)
-            eps = 1e-3
-            grad = np.array([capsule_distance(p + eps * e, a, b, ra, rb) - capsule_distance(p - eps * e, a, b, ra, rb)
-                             for e in np.eye(3)]) / (2 * eps)
-            assert np.allclose(n, grad / np.linalg.norm(grad), atol=1e-4)
+            # the normal is the gradient of the distance function: away from the nearest axis point
+            c = capsule_closest(p, a, b, ra, rb)[1]
+            assert np.allclose([nx, ny, nz], (p - c) / np.linalg.norm(p - c), atol=1e-6)
     assert hits > 50 and misses > 20
 
 
@@ -207,6 +216,16 @@ def test_bounded_rectangles_change_nothing():
         b, mb = rd.render_actor(studio.views[0], studio.plates[0], sol, f, studio.light, True, bounded=False)
         assert ma.sum() > 50
         assert np.array_equal(ma, mb) and np.array_equal(a, b)
+    # the background plate too: boxes culled by their screen rectangles == every box tested at every pixel
+    view, scene, light, plate = studio.views[0], studio.scene, studio.light, studio.plates[0]
+    H, W = plate_cam.height, plate_cam.width
+    full = np.tile([0, 0, W, H], (len(scene.boxes), 1)).astype(np.int64)
+    img, depth, floor = np.empty((H, W, 3)), np.empty((H, W)), np.empty((H, W), np.uint8)
+    rd._plate_kernel(view.rays, view.origin, scene.boxes, scene.colours, scene.style, full, full, scene.floor,
+                     scene.floor_style, scene.tiles, scene.grain, light.direction, light.ambient, light.diffuse,
+                     light.shadow_factor, img, depth, floor)
+    assert np.array_equal(img, plate.colour) and np.array_equal(depth, plate.depth)
+    assert np.array_equal(floor, plate.floor) and 0.2 < floor.mean() < 0.9
 
 
 def test_near_solid_occludes_far_one():
@@ -406,6 +425,12 @@ def test_actor_from_cmu_mocap():
     sol = actor_from_clip(sub, StudioSettings().clothing)
     assert sol.n_solids == len([s for s in segs if s.kind != "head"]) + 5
     assert sol.kind[:-5].tolist() == [KIND_CAPSULE] * (sol.n_solids - 5)
+    # another family: a 22-joint game skeleton, kinds from keywords
+    game = read_mocap(ROOT / "tests/data/game22_walk.bvh").frames(0, 2)
+    kinds = {(game.skeleton.names[s.parent], s.kind) for s in skeleton_segments(game.skeleton)}
+    assert {("Hips", "hip"), ("LeftUpLeg", "thigh"), ("LeftForeArm", "forearm"), ("Head", "head")} <= kinds
+    gsol = actor_from_clip(game, StudioSettings().clothing)
+    assert {"pelvis", "chest", "head", "hair"} <= set(gsol.names)
 
 
 # ----------------------------------------------------------------------------------------------
@@ -425,7 +450,7 @@ def demo_truth(n):
 def test_take_folder_round_trip(tmp_path):
     n = 4
     sk, R, t, truth = demo_truth(n)
-    st = StudioSettings(seed=4, background_frames=3, save_masks=True, fps=30.0)
+    st = StudioSettings(seed=4, background_frames=3, save_masks=True, fps=30.0, codec="FFV1")
     sol = build_actor(sk, R, t, st.clothing)
     rig = dataclasses.replace(small_rig(("BW1", "C1"), 80, 60), fps=30.0)
     take = write_take(tmp_path / "take", rig, st, sol, truth)
@@ -456,10 +481,12 @@ def test_take_folder_round_trip(tmp_path):
         assert frames.shape == ((n, 60, 80) if cam.grey else (n, 60, 80, 3))
         masks = back.read_masks(cam.name)
         assert masks.shape == (n, 60, 80) and masks.sum() > 0
-    # the video is the rendered image up to JPEG loss
+    # the (lossless) video holds exactly the rendered images, the plates the empty studio
     studio = rd.Studio(rig.cameras, st)
-    imgs, _ = studio.frame(sol, 2)
-    assert np.abs(back.read_video("C1")[2].astype(float) - imgs[1]).mean() < 3.0
+    imgs, masks = studio.frame(sol, 2)
+    assert np.array_equal(back.read_video("BW1")[2], imgs[0]) and np.array_equal(back.read_video("C1")[2], imgs[1])
+    assert np.array_equal(back.read_masks("C1")[2], masks[1])
+    assert np.array_equal(back.read_plates("BW1")[1], studio.plate_frames(0, 2)[1])
     assert (tmp_path / "take" / "contact_sheet.png").is_file()
     assert cv2.imread(str(tmp_path / "take" / "contact_sheet.png")).shape[1] == 3 * 40
     info = json.loads((tmp_path / "take" / "rig.json").read_text())["take"]

@@ -15,14 +15,15 @@ component k, with parameters W_k (D,H), A_k (N·D,D), B_k (N·D,H), C_k (D,), Dh
 Stable forms used here, with e = exp(−|a|) ∈ (0, 1]::
 
     softplus(a) = max(a, 0) + log(1 + e)        Σ_j log(1 + e_j) = log Π_j (1 + e_j)
-    σ(a) = 1/(1 + e) if a ≥ 0 else e/(1 + e)
+    σ(a) = 1/(1 + e) if a ≥ 0 else e/(1 + e)     (absolute error < 4.3e-18 from the clamp below)
 
 The product has factors in (1, 2], so it is taken in blocks of :data:`PROD_BLOCK` terms (no
 overflow) and costs one ``log`` per block instead of one per unit. ``exp`` is evaluated by
-:func:`exp_neg_abs` — Cody–Waite range reduction and a degree-12 Taylor polynomial (relative error
-≤ 2 ulp) with the argument clamped at :data:`EXP_FLOOR`, below which 1 + e rounds to 1 exactly;
-it is plain arithmetic, so LLVM vectorises it (Numba here has no SVML, and ``math.exp`` in a loop
-is about 2.5× slower).
+:func:`exp_neg_abs` — exp(x) = 2^(n/32)·exp(r), a 32-entry-per-octave table and a degree-6 Taylor
+polynomial on |r| ≤ ln2/64 (relative error ≤ 2 ulp), the argument clamped at :data:`EXP_FLOOR`,
+below which 1 + e rounds to 1 exactly;
+it is plain arithmetic and a table look-up, so LLVM vectorises it (Numba here has no SVML, and
+``math.exp`` in a loop is about 4× slower).
 
 Random numbers are counter-based, so kernels need no generator state and give the same result
 at any thread count: the uniform number ``c`` of item ``p`` (a training case or a particle) is
@@ -52,13 +53,24 @@ _S30, _S27, _S31, _S11 = np.uint64(30), np.uint64(27), np.uint64(31), np.uint64(
 U53 = 1.0 / 9007199254740992.0
 #: exp(x) for x below this is < 2^-57, so 1 + exp(x) == 1 in float64: clamping there is exact for softplus
 EXP_FLOOR = -40.0
-LOG2E = 1.4426950408889634
-LN2_HI = 6.93147180369123816490e-01   # Cody–Waite split of ln 2 (fdlibm)
-LN2_LO = 1.90821492927058770002e-10
-#: 2^n for n = −64..0 (index n + 64); |n| ≤ 58 after clamping at EXP_FLOOR
-POW2_NEG = np.ldexp(1.0, np.arange(-64, 1)).astype(np.float64)
-#: Taylor coefficients 1/n!, n = 0..12 (|r| ≤ ln2/2: truncation < 1e-18)
-EXP_COEF = np.array([1.0 / math.factorial(n) for n in range(13)], dtype=np.float64)
+#: exp(x) = 2^(−m/EXP_TABLE_N) · exp(r): table steps per octave, Cody–Waite split of ln2/EXP_TABLE_N (fdlibm's ln 2)
+EXP_TABLE_N = 32
+EXP_INV_STEP = EXP_TABLE_N * 1.4426950408889634
+EXP_STEP_HI = 6.93147180369123816490e-01 / EXP_TABLE_N
+EXP_STEP_LO = 1.90821492927058770002e-10 / EXP_TABLE_N
+#: EXP_TABLE[m] = 2^(−m/EXP_TABLE_N), m = 0 .. −EXP_FLOOR·EXP_INV_STEP (+1)
+EXP_TABLE = np.exp2(-np.arange(int(np.ceil(-EXP_FLOOR * EXP_INV_STEP)) + 2) / EXP_TABLE_N)
+#: Taylor coefficients 1/n!, n = 0..6 (|r| ≤ ln2/64: truncation < 4e-18 relative)
+EXP_COEF = np.array([1.0 / math.factorial(n) for n in range(7)], dtype=np.float64)
+#: the float32 twin of the exp constants (prediction kernel in single precision): 1 + e rounds to 1
+#: below −17 (e^−17 < 2^−24); degree 3 suffices on |r| ≤ ln2/64 (truncation < 6e-10); ln 2 split
+#: for float32 Cody–Waite (12-bit high part, so n·hi is exact for |n| < 2^12)
+EXP32_FLOOR = np.float32(-17.0)
+EXP32_INV_STEP = np.float32(EXP_TABLE_N * 1.4426950408889634)
+EXP32_STEP_HI = np.float32(0.693145751953125 / EXP_TABLE_N)
+EXP32_STEP_LO = np.float32(1.428606765330187045e-06 / EXP_TABLE_N)
+EXP32_TABLE = np.exp2(-np.arange(int(np.ceil(17.0 * EXP_TABLE_N * 1.4426950408889634)) + 2) / EXP_TABLE_N).astype(np.float32)
+EXP32_HALF, EXP32_ONE, EXP32_C2, EXP32_C3 = np.float32(0.5), np.float32(1.0), np.float32(0.5), np.float32(1.0 / 6.0)
 #: terms per block of the softplus product Π (1 + e_j) (factors ≤ 2, so ≤ 2^512 per block)
 PROD_BLOCK = 512
 
@@ -121,29 +133,38 @@ def fill_step_uniforms(keys, steps, H, uq, uh):
 
 @njit
 def exp_neg_abs(a, lo, hi, e):
-    """e[i] = exp(−|a[i]|) for i in [lo, hi), the argument clamped at EXP_FLOOR (vectorisable)."""
-    c0, c1, c2, c3, c4, c5, c6 = EXP_COEF[0], EXP_COEF[1], EXP_COEF[2], EXP_COEF[3], EXP_COEF[4], EXP_COEF[5], EXP_COEF[6]
-    c7, c8, c9, c10, c11, c12 = EXP_COEF[7], EXP_COEF[8], EXP_COEF[9], EXP_COEF[10], EXP_COEF[11], EXP_COEF[12]
+    """e[i] = exp(−|a[i]|) for i in [lo, hi), the argument clamped at EXP_FLOOR (vectorisable, ≤ 2 ulp)."""
+    c2, c3, c4, c5, c6 = EXP_COEF[2], EXP_COEF[3], EXP_COEF[4], EXP_COEF[5], EXP_COEF[6]
     for i in range(lo, hi):
         x = -abs(a[i])
         if x < EXP_FLOOR:
             x = EXP_FLOOR
-        n = np.floor(x * LOG2E + 0.5)                  # exp(x) = 2^n · exp(r)
-        r = (x - n * LN2_HI) - n * LN2_LO              # |r| ≤ ln2/2
-        p = c12
-        p = p * r + c11
-        p = p * r + c10
-        p = p * r + c9
-        p = p * r + c8
-        p = p * r + c7
-        p = p * r + c6
-        p = p * r + c5
-        p = p * r + c4
-        p = p * r + c3
-        p = p * r + c2
-        p = p * r + c1
-        p = p * r + c0
-        e[i] = p * POW2_NEG[int(n) + 64]
+        n = np.floor(x * EXP_INV_STEP + 0.5)              # n ≤ 0: exp(x) = 2^(n/32) · exp(r)
+        r = (x - n * EXP_STEP_HI) - n * EXP_STEP_LO        # |r| ≤ ln2/64
+        p = 1.0 + r * (1.0 + r * (c2 + r * (c3 + r * (c4 + r * (c5 + r * c6)))))
+        e[i] = EXP_TABLE[int(-n)] * p
+
+
+@njit
+def exp_neg_abs32(a, lo, hi, e):
+    """float32 twin of :func:`exp_neg_abs` (relative error ≤ 2 float32 ulp, clamped at EXP32_FLOOR)."""
+    for i in range(lo, hi):
+        x = -abs(a[i])
+        if x < EXP32_FLOOR:
+            x = EXP32_FLOOR
+        n = np.floor(x * EXP32_INV_STEP + EXP32_HALF)
+        r = (x - n * EXP32_STEP_HI) - n * EXP32_STEP_LO
+        p = EXP32_ONE + r * (EXP32_ONE + r * (EXP32_C2 + r * EXP32_C3))
+        e[i] = EXP32_TABLE[int(-n)] * p
+
+
+@njit
+def exp_neg_abs_auto(a, lo, hi, e):
+    """:func:`exp_neg_abs32` for float32 arrays, :func:`exp_neg_abs` otherwise."""
+    if e.itemsize == 4:
+        exp_neg_abs32(a, lo, hi, e)
+    else:
+        exp_neg_abs(a, lo, hi, e)
 
 
 @njit
@@ -288,15 +309,34 @@ def sample_hidden(prob, key, c0, idx):
 
 
 @njit
+def sample_hidden_from(a, e, off, H, key, c0, idx):
+    """:func:`sample_hidden` with prob = σ(a[off+j]) formed on the fly (as :func:`hidden_probs` does)."""
+    n = 0
+    for j in range(H):
+        num = 1.0 if a[off + j] >= 0.0 else e[off + j]
+        idx[n] = j
+        n += 1 if uniform(key, c0 + j) < num / (1.0 + e[off + j]) else 0
+    return n
+
+
+@njit
 def visible_mean(chat_k, Wt_k, idx, n, x):
-    """x = ĉ_k + W_k z = ĉ_k + Σ_{j active} (W_kᵀ)[j] over the n active units idx[:n] (vectorised along D)."""
+    """x = ĉ_k + W_k z = ĉ_k + Σ_{j active} (W_kᵀ)[j] over the n active units idx[:n], four rows per pass
+    (added in idx order, pairwise within a pass; vectorised along D)."""
     D = Wt_k.shape[1]
     for i in range(D):
         x[i] = chat_k[i]
-    for q in range(n):
+    q = 0
+    while q + 4 <= n:
+        w0, w1, w2, w3 = Wt_k[idx[q]], Wt_k[idx[q + 1]], Wt_k[idx[q + 2]], Wt_k[idx[q + 3]]
+        for i in range(D):
+            x[i] += (w0[i] + w1[i]) + (w2[i] + w3[i])
+        q += 4
+    while q < n:
         w = Wt_k[idx[q]]
         for i in range(D):
             x[i] += w[i]
+        q += 1
 
 
 @njit
@@ -350,16 +390,16 @@ def block_components(xs, nb, chat, dhat, W, a, e, F, tau, keys, c, fixed, ks):
     hidden_inputs_block(xs, nb, dhat, W, a)
     for q in range(nb):
         if K == 1:
-            exp_neg_abs(a[q], 0, H, e[q])
+            exp_neg_abs_auto(a[q], 0, H, e[q])
             ks[q] = 0
         elif fixed[q] >= 0:
             k = fixed[q]
-            exp_neg_abs(a[q], k * H, (k + 1) * H, e[q])
+            exp_neg_abs_auto(a[q], k * H, (k + 1) * H, e[q])
             ks[q] = k
         else:
             aq = a[q]
             eq = e[q]
-            exp_neg_abs(aq, 0, K * H, eq)
+            exp_neg_abs_auto(aq, 0, K * H, eq)
             for k in range(K):
                 F[q, k] = half_sq_dist(xs[q], chat[q, k]) - softplus_sum(aq, eq, k * H, (k + 1) * H)
             ks[q] = draw_component(F[q], tau, uniform(keys[q], c))

@@ -36,7 +36,7 @@ class MotionModel:
         self.config_text = config_text
         self.recon = np.zeros(0) if recon is None else np.asarray(recon, dtype=np.float64)
         self.versions = dict(versions or {})
-        self._Wt = None
+        self._kernel_weights = {}
 
     # -- sizes ---------------------------------------------------------------------------------
     @property
@@ -55,12 +55,12 @@ class MotionModel:
     def dim(self) -> int:
         return self.params.D
 
-    @property
-    def Wt(self) -> np.ndarray:
-        """W_kᵀ (K,H,D), cached (the parameters of a trained model are not changed in place)."""
-        if self._Wt is None:
-            self._Wt = self.params.Wt()
-        return self._Wt
+    def kernel_weights(self, precision: str = "float64") -> tuple[np.ndarray, np.ndarray]:
+        """(W (K,D,H), W_kᵀ (K,H,D)) in ``precision``, cached (a trained model's parameters do not change)."""
+        if precision not in self._kernel_weights:
+            W = self.params.W.astype(np.float32 if precision == "float32" else np.float64)
+            self._kernel_weights[precision] = (W, np.ascontiguousarray(W.transpose(0, 2, 1)))
+        return self._kernel_weights[precision]
 
     def __repr__(self):
         kind = "CRBM" if self.components == 1 else f"imCRBM-{self.components}"

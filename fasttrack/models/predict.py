@@ -12,8 +12,10 @@ and returns the last x and k. The history terms ĉ_k = C_k + h A_k and d̂_k = D
 computed once per particle (one GEMM each) before the loop; the loop is one parallel Numba
 kernel over particles (:func:`_predict_kernel`) whose random numbers are counter-based (one key
 per particle, counters of :func:`fasttrack.models.kernels.step_counter`), so the result does
-not depend on the thread count and equals :func:`fasttrack.models.naive.predict` fed the same
-numbers. :func:`generate` rolls the prediction forward T frames to synthesise motion.
+not depend on the thread count; in float64 it equals :func:`fasttrack.models.naive.predict` fed
+the same numbers. The kernel runs in float32 by default (``model.precision``): it is about twice
+as fast (the visible–hidden products are the cost, and twice as many fit a vector), and the
+tracker needs no more precision. :func:`generate` rolls the prediction forward T frames to synthesise motion.
 """
 from __future__ import annotations
 
@@ -37,10 +39,9 @@ def _predict_kernel(x0, chat, dhat, W, Wt, keys, G, tau, x_out, comp_out):
     for blk in prange((P + NB - 1) // NB):
         p0 = blk * NB
         nb = min(NB, P - p0)
-        a = np.empty((NB, K * H))
-        e = np.empty((NB, K * H))
+        a = np.empty((NB, K * H), W.dtype)
+        e = np.empty((NB, K * H), W.dtype)
         F = np.empty((NB, K))
-        prob = np.empty(H)
         idx = np.empty(H, np.int64)
         ks = np.empty(NB, np.int64)
         xs = x_out[p0:p0 + nb]
@@ -54,22 +55,29 @@ def _predict_kernel(x0, chat, dhat, W, Wt, keys, G, tau, x_out, comp_out):
             kn.block_components(xs, nb, ch, dhat[p0:p0 + nb], W, a, e, F, tau, kb, c, free, ks)
             for q in range(nb):
                 k = ks[q]
-                kn.hidden_probs(a[q], e[q], k * H, H, prob)
-                n = kn.sample_hidden(prob, kb[q], c + 1, idx)
+                n = kn.sample_hidden_from(a[q], e[q], k * H, H, kb[q], c + 1, idx)
                 kn.visible_mean(ch[q, k], Wt[k], idx, n, xs[q])
         for q in range(nb):
             comp_out[p0 + q] = ks[q]
 
 
-def _params_of(model) -> tuple[Params, np.ndarray]:
+PRECISIONS = ("float32", "float64")
+
+
+def _kernel_arrays(model, precision: str):
+    """(params, W, Wᵀ) in the kernel's dtype (cached on a MotionModel)."""
     if isinstance(model, Params):
-        return model, model.Wt()
-    return model.params, model.Wt
+        W = model.W if precision == "float64" else model.W.astype(np.float32)
+        return model, W, np.ascontiguousarray(W.transpose(0, 2, 1))
+    W, Wt = model.kernel_weights(precision)
+    return model.params, W, Wt
 
 
-def predict_keys(model, hist_z, G: int, tau: float, keys) -> tuple[np.ndarray, np.ndarray]:
+def predict_keys(model, hist_z, G: int, tau: float, keys, precision: str = "float64"):
     """:func:`predict` with explicit per-particle keys (uint64, (P,)) instead of a generator."""
-    params, Wt = _params_of(model)
+    if precision not in PRECISIONS:
+        raise InputError(f"predict: precision must be one of {', '.join(PRECISIONS)}, got {precision!r}")
+    params, W, Wt = _kernel_arrays(model, precision)
     h = np.ascontiguousarray(hist_z, dtype=np.float64)
     if h.ndim != 2 or h.shape[1] != params.order * params.D:
         raise InputError(f"predict: history must have shape (P, order*D = {params.order * params.D}), "
@@ -84,34 +92,43 @@ def predict_keys(model, hist_z, G: int, tau: float, keys) -> tuple[np.ndarray, n
     keys = np.ascontiguousarray(keys, dtype=np.uint64)
     if keys.shape != (P,):
         raise ValueError(f"predict_keys: keys must have shape ({P},), got {keys.shape}")
-    chat, dhat = params.history_terms(h)
-    x0 = np.ascontiguousarray(h[:, :params.D])
-    x = np.empty((P, params.D))
+    dt = W.dtype
+    chat, dhat = params.history_terms(h)                 # float64 GEMMs, then the kernel's dtype
+    chat, dhat = chat.astype(dt, copy=False), dhat.astype(dt, copy=False)
+    x0 = np.ascontiguousarray(h[:, :params.D], dtype=dt)
+    x = np.empty((P, params.D), dt)
     comp = np.empty(P, dtype=np.int64)
     if P:
-        _predict_kernel(x0, chat, dhat, params.W, Wt, keys, int(G), float(tau), x, comp)
-    return x, comp
+        _predict_kernel(x0, chat, dhat, W, Wt, keys, int(G), float(tau), x, comp)
+    return x.astype(np.float64, copy=False), comp
 
 
-def predict(model, hist_z, G: int, tau: float, rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:
-    """x_z (P,D), comp (P,) int64: one predictive sample per history row of ``hist_z`` (P, N·D).
+def predict(model, hist_z, G: int, tau: float, rng: np.random.Generator, precision: str | None = None):
+    """x_z (P,D) float64, comp (P,) int64: one predictive sample per history row of ``hist_z`` (P, N·D).
 
     ``model`` is a :class:`~fasttrack.models.model.MotionModel` (or bare :class:`Params`); G Gibbs
-    alternations at component temperature ``tau`` (module docstring); ``rng`` draws one key per particle.
+    alternations at component temperature ``tau`` (module docstring); ``rng`` draws one key per
+    particle. ``precision`` of the kernel: ``float32`` (about twice as fast; decisions agree with
+    float64 except where a uniform falls within ~1e-6 of its probability) or ``float64`` (matches
+    :func:`fasttrack.models.naive.predict` to rounding); default the model's ``settings.precision``,
+    float64 for bare Params.
     """
+    if precision is None:
+        precision = "float64" if isinstance(model, Params) else model.settings.precision
     P = int(np.shape(hist_z)[0]) if np.ndim(hist_z) == 2 else 0
     keys = rng.integers(0, 2 ** 64, size=P, dtype=np.uint64)
-    return predict_keys(model, hist_z, G, tau, keys)
+    return predict_keys(model, hist_z, G, tau, keys, precision)
 
 
-def generate(model, seed_hist_z, T: int, G: int, tau: float, rng: np.random.Generator):
+def generate(model, seed_hist_z, T: int, G: int, tau: float, rng: np.random.Generator,
+             precision: str | None = None):
     """Roll out T frames: x_t ~ p(x | h_t), h_{t+1} = [x_t, h_t[:−D]]; returns (x (…,T,D), comp (…,T)).
 
     ``seed_hist_z`` is one history (N·D,) or P of them (P, N·D) (z-scored, newest first); the outputs
     have a leading P axis exactly when the seed does. Decode with the model's normalizer and
     :func:`fasttrack.motion.representation.from_invariant`.
     """
-    params, _ = _params_of(model)
+    params = model if isinstance(model, Params) else model.params
     seed = np.asarray(seed_hist_z, dtype=np.float64)
     single = seed.ndim == 1
     h = np.atleast_2d(seed).copy()
@@ -125,7 +142,7 @@ def generate(model, seed_hist_z, T: int, G: int, tau: float, rng: np.random.Gene
     xs = np.empty((h.shape[0], T, D))
     ks = np.empty((h.shape[0], T), dtype=np.int64)
     for t in range(T):
-        x, k = predict(model, h, G, tau, rng)
+        x, k = predict(model, h, G, tau, rng, precision)
         xs[:, t], ks[:, t] = x, k
         h = np.concatenate([x, h[:, :-D]], axis=1) if params.order > 1 else x.copy()
     return (xs[0], ks[0]) if single else (xs, ks)

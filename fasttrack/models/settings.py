@@ -24,6 +24,11 @@ negative phase still samples it); otherwise it is sampled in both phases (imCRBM
 the G alternations of a prediction (paper: 100). The tracker has its own ``tracker.gibbs_steps``
 and ``tracker.tau``; these two are the defaults of ``fasttrack generate`` and ``MotionModel.predict``.
 
+``precision``: the dtype of the prediction kernel. ``float32`` (default) is about twice as fast
+(``fasttrack bench models``) and its samples differ from float64 ones only where a uniform falls
+within ~1e-6 of its probability; ``float64`` matches the NumPy reference to rounding. Training
+always runs in float64.
+
 ``kernel``: the implementation of the CD-M chain — ``fused`` (one parallel Numba kernel over the
 cases of a mini-batch) or ``blas`` (NumPy, one GEMM per Gibbs step over the mini-batch, grouped
 per component). Both draw the same counter-based random numbers and agree to rounding; ``fused``
@@ -67,3 +72,4 @@ class ModelSettings:
     # --- prediction / generation ---
     tau_test: float = bounded(1.0, gt=0, doc="component temperature at test time")
     gibbs_steps: int = bounded(100, ge=1, doc="G alternations per prediction")
+    precision: Literal["float32", "float64"] = "float32"

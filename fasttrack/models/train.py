@@ -509,8 +509,12 @@ def train_from_data(cfg, settings: ModelSettings, path, progress: Optional[Calla
     if rng is None:
         rng = np.random.default_rng(cfg.seed if settings.seed is None else settings.seed)
     text = dump_config(dataclasses.replace(cfg, model=settings))
-    model = train(settings, X, H, labels, rng, throttle(progress) if progress else None, label_names=names,
-                  normalizer=norm, state=state, config_text=text,
-                  checkpoint=lambda m, st: save_checkpoint(ck, m, st))
+    try:
+        model = train(settings, X, H, labels, rng, throttle(progress) if progress else None, label_names=names,
+                      normalizer=norm, state=state, config_text=text,
+                      checkpoint=lambda m, st: save_checkpoint(ck, m, st))
+    except DivergenceError as e:
+        raise DivergenceError(f"{e}: {ck} (continue from it with --resume after lowering the rates)",
+                              e.epoch, e.last_good) from None
     save_model(model, path)
     return model

@@ -102,6 +102,9 @@ _KEYWORDS = (
     ("back", "lower_spine"), ("hips", "pelvis"), ("pelvis", "pelvis"), ("root", "pelvis"), ("hip", "hip"),
 )
 
+_TRUNK = ("pelvis", "lower_spine", "mid_spine", "upper_spine")
+_TRUNK_TO = {"thigh": "hip", "clavicle": "upper_spine", "upper_arm": "upper_spine"}
+
 #: ellipsoid semi-axes (forward, lateral, up) as fractions of H, except where a landmark distance is used
 HEAD_SEMI = (0.058, 0.046, 0.068)
 HAIR_SEMI = (0.058, 0.049, 0.062)
@@ -276,7 +279,10 @@ def skeleton_segments(skeleton) -> list[Segment]:
             continue
         seen.add(key)
         named = names[p] if by_start else names[j]
-        segs.append(Segment(p, j, bone_kind(named, family) or "", named))
+        kind = bone_kind(named, family) or ""
+        if by_start and kind in _TRUNK:          # a trunk joint's bone to a limb root (game skeletons)
+            kind = _TRUNK_TO.get(bone_kind(names[j], family), kind)
+        segs.append(Segment(p, j, kind, named))
     for j in range(J):
         if np.linalg.norm(ends[j]) < MIN_BONE_MM:
             continue

@@ -25,11 +25,13 @@ distortion of the image is exactly the camera's.
 
 Kernels: the public functions validate and allocate; ``_plate_kernel`` and
 ``_actor_kernel`` are ``prange`` drivers over image rows; the per-row and
-per-ray workers are serial. Every pixel is written by one row iteration only,
+per-ray workers are serial. Geometry is float64; image buffers are float32
+(sensor values 0..255), which halves the cost of the per-frame copies and blur. Every pixel is written by one row iteration only,
 so results do not depend on the thread count. No randomness inside kernels.
 """
 from __future__ import annotations
 
+import zlib
 from dataclasses import dataclass
 
 import cv2
@@ -87,6 +89,8 @@ def undistort_normalized(camera: Camera, u, v):
         dradial = k1 + r2 * (2.0 * k2 + 3.0 * k3 * r2)       # d radial / d r²
         fx = x * radial + 2.0 * p1 * x * y + p2 * (r2 + 2.0 * x * x) - xd
         fy = y * radial + p1 * (r2 + 2.0 * y * y) + 2.0 * p2 * x * y - yd
+        if xd.size == 0 or max(np.abs(fx).max(), np.abs(fy).max()) < 0.01 * UNDISTORT_TOL:
+            break
         a = radial + 2.0 * x * x * dradial + 2.0 * p1 * y + 6.0 * p2 * x
         b = 2.0 * x * y * dradial + 2.0 * p1 * x + 2.0 * p2 * y
         d = radial + 2.0 * y * y * dradial + 6.0 * p1 * y + 2.0 * p2 * x
@@ -457,7 +461,7 @@ def make_scene(rng: np.random.Generator, style: str = "cluttered", cameras=(), r
         box((cx - 60, cy - 60, cz - 55), (cx + 60, cy + 60, cz + 55), (0.12, 0.12, 0.13), grain=0.02)
         box((cx - 18, cy - 18, 0), (cx + 18, cy + 18, cz - 55), (0.18, 0.18, 0.19), grain=0.02)
         box((cx - 250, cy - 250, 0), (cx + 250, cy + 250, 25), (0.15, 0.15, 0.15), grain=0.02)
-    return Scene(_arr(boxes), _arr(cols), np.asarray(sty, dtype=np.float64), np.array([floor_col, floor_col * 0.62]),
+    return Scene(_arr(boxes), _arr(cols), np.asarray(sty, dtype=np.float64), np.array([floor_col, floor_col * GROUT_SHADE]),
                  np.array([TILE_MM, 0.10]), tiles, grain)
 
 
@@ -601,13 +605,19 @@ def _box_albedo(b, boxes, colours, style, grain, px, py, pz, axis, out):
 
 
 @njit
-def _plate_pixel(ox, oy, oz, dx, dy, dz, boxes, colours, style, floor, floor_style, tiles, grain, light, ambient,
-                 diffuse, factor, out):
-    """Colour (into out[0:3]), depth and floor flag of one background ray."""
+def _plate_pixel(y, c, ox, oy, oz, dx, dy, dz, boxes, colours, style, rects, srects, floor, floor_style, tiles,
+                 grain, light, ambient, diffuse, factor, out):
+    """Colour (into out[0:3]), depth and floor flag of the background ray of pixel (row y, column c).
+
+    Box b is only intersected where its screen rectangle ``rects[b]`` (shadow rays: ``srects[b]``,
+    its floor shadow's rectangle) holds the pixel.
+    """
     best, which, axis, sign = INF, -2, -1, 0.0
     if dz < 0.0:
         best, which = -oz / dz, -1
     for b in range(boxes.shape[0]):
+        if y < rects[b, 1] or y >= rects[b, 3] or c < rects[b, 0] or c >= rects[b, 2]:
+            continue
         t, ax, sg = _hit_box(boxes[b, 0], boxes[b, 1], ox, oy, oz, dx, dy, dz)
         if t > 0.0 and t < best:
             best, which, axis, sign = t, b, ax, sg
@@ -628,7 +638,7 @@ def _plate_pixel(ox, oy, oz, dx, dy, dz, boxes, colours, style, floor, floor_sty
         g = 1.0 + floor_style[1] * _grain(grain, px, py)
         lit = ambient + diffuse * (light[2] if light[2] > 0.0 else 0.0)
         for b in range(boxes.shape[0]):         # furniture shadows on the floor
-            if style[b, 2] == 0:
+            if style[b, 2] == 0 or y < srects[b, 1] or y >= srects[b, 3] or c < srects[b, 0] or c >= srects[b, 2]:
                 continue
             t, _, _ = _hit_box(boxes[b, 0], boxes[b, 1], px, py, pz + SHADOW_EPS_MM, light[0], light[1], light[2])
             if t > 0.0:
@@ -649,15 +659,15 @@ def _plate_pixel(ox, oy, oz, dx, dy, dz, boxes, colours, style, floor, floor_sty
 
 
 @pjit
-def _plate_kernel(rays, origin, boxes, colours, style, floor, floor_style, tiles, grain, light, ambient, diffuse,
-                  factor, img, depth, is_floor):
+def _plate_kernel(rays, origin, boxes, colours, style, rects, srects, floor, floor_style, tiles, grain, light,
+                  ambient, diffuse, factor, img, depth, is_floor):
     H, W = rays.shape[0], rays.shape[1]
     for y in prange(H):
         px = np.empty(3)
         for c in range(W):
-            t, f = _plate_pixel(origin[0], origin[1], origin[2], rays[y, c, 0], rays[y, c, 1], rays[y, c, 2],
-                                boxes, colours, style, floor, floor_style, tiles, grain, light, ambient, diffuse,
-                                factor, px)
+            t, f = _plate_pixel(y, c, origin[0], origin[1], origin[2], rays[y, c, 0], rays[y, c, 1], rays[y, c, 2],
+                                boxes, colours, style, rects, srects, floor, floor_style, tiles, grain, light,
+                                ambient, diffuse, factor, px)
             depth[y, c] = t
             is_floor[y, c] = f
             for k in range(3):
@@ -690,7 +700,12 @@ def render_plate(view: CameraView, scene: Scene, light: Light) -> Plate:
     img = np.empty((H, W, 3))
     depth = np.empty((H, W))
     floor = np.empty((H, W), dtype=np.uint8)
-    _plate_kernel(view.rays, view.origin, _arr(scene.boxes), _arr(scene.colours), _arr(scene.style),
+    boxes = _arr(scene.boxes).reshape(-1, 2, 3)
+    sel = np.array([[i & 1, (i >> 1) & 1, (i >> 2) & 1] for i in range(8)], dtype=bool)
+    corners = np.where(sel[None], boxes[:, 1:2, :], boxes[:, 0:1, :])
+    rects = view.rects(corners)
+    srects = view.rects(shadow_corners(corners, light)) if light.direction[2] > 0 else np.zeros_like(rects)
+    _plate_kernel(view.rays, view.origin, boxes, _arr(scene.colours), _arr(scene.style), rects, srects,
                   _arr(scene.floor), _arr(scene.floor_style), _arr(scene.tiles), _arr(scene.grain),
                   _arr(light.direction), float(light.ambient), float(light.diffuse), float(light.shadow_factor),
                   img, depth, floor)
@@ -765,10 +780,14 @@ def _quantise_row(y, x, u, table, sigma, out):
             out[y, c, k] = 0 if v < 0 else (255 if v > 255 else np.uint8(v))
 
 
-@pjit
+@njit
 def _quantise_kernel(x, u, table, sigma, out):
-    """out = clip(round(x + σ Φ⁻¹(u)), 0, 255) with u 16-bit uniforms drawn outside."""
-    for y in prange(x.shape[0]):
+    """out = clip(round(x + σ Φ⁻¹(u)), 0, 255) with u 16-bit uniforms drawn outside.
+
+    Serial on purpose: it is memory-bound (about 2 ms per 640×480×3 image on one core), and a
+    parallel loop measured 1.2× faster on idle cores but 3× slower on busy ones.
+    """
+    for y in range(x.shape[0]):
         _quantise_row(y, x, u, table, sigma, out)
 
 
@@ -801,12 +820,19 @@ def stream(seed: int, *key: int) -> np.random.Generator:
     return np.random.default_rng(np.random.SeedSequence(int(seed), spawn_key=tuple(int(k) for k in key)))
 
 
+def camera_key(name: str) -> int:
+    """A stable integer for a camera name (CRC-32), so that a camera's noise does not depend on the rig subset."""
+    return zlib.crc32(name.encode())
+
+
 class Studio:
     """Render a rig's views of an actor: plates once per camera, then frames.
 
     ``settings`` is a :class:`~fasttrack.studio.settings.StudioSettings`; everything random derives
-    from ``settings.seed`` (frame f of camera i uses stream (FRAME, i, f), so any frame subset renders
-    the same pixels).
+    from ``settings.seed``: the room's clutter from stream (SCENE,), frame f of camera c from
+    (FRAME, camera_key(c), f), plate frame k from (PLATE, camera_key(c), k) — so a frame's noise is
+    the same whatever other frames or cameras are rendered with it (the room holds a tripod for each
+    camera of the rig, so the background does depend on the rig).
     """
 
     def __init__(self, cameras, settings, scene: Scene | None = None):
@@ -826,14 +852,16 @@ class Studio:
         images, masks = [], []
         for i in (range(len(self.views)) if index is None else index):
             img, mask = render_actor(self.views[i], self.plates[i], solids, f, self.light, st.shadow)
-            images.append(sensor(img, st.blur_sigma, st.noise_sigma, stream(st.seed, STREAM_FRAME, i, n)))
+            images.append(sensor(img, st.blur_sigma, st.noise_sigma,
+                                 stream(st.seed, STREAM_FRAME, camera_key(self.cameras[i].name), n)))
             masks.append(mask)
         return images, masks
 
     def plate_frames(self, i: int, count: int) -> list[np.ndarray]:
         """``count`` noisy frames of camera ``i``'s empty studio."""
         st = self.settings
-        return [sensor(self.plates[i].image, st.blur_sigma, st.noise_sigma, stream(st.seed, STREAM_PLATE, i, k))
+        key = camera_key(self.cameras[i].name)
+        return [sensor(self.plates[i].image, st.blur_sigma, st.noise_sigma, stream(st.seed, STREAM_PLATE, key, k))
                 for k in range(count)]
 
 

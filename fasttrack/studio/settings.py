@@ -57,7 +57,6 @@ class StudioSettings:
     ambient: float = bounded(0.5, ge=0.0)                # shading = albedo (ambient + diffuse max(0, n.l))
     diffuse: float = bounded(0.55, ge=0.0)
     background_frames: int = bounded(10, ge=1)           # frames per background plate video
-    codec: Literal["MJPG", "FFV1", "XVID"] = "MJPG"     # .avi video codec (FFV1: lossless)
-    quality: int = bounded(95, ge=1, le=100)             # MJPG quality
+    codec: Literal["MJPG", "FFV1", "XVID"] = "MJPG"     # .avi video codec (FFmpeg's default quality; FFV1: lossless)
     center: bool = True                   # move the take's mean ground position to the volume centre
     save_masks: bool = False              # also store the true actor masks in truth.h5 (for evaluation only)

@@ -158,15 +158,12 @@ def read_video(path, grey: bool = False) -> np.ndarray:
 class _VideoOut:
     """An atomic video writer: frames go to a temporary .avi renamed on success."""
 
-    def __init__(self, stack: contextlib.ExitStack, path: Path, camera: Camera, fps: float, codec: str,
-                 quality: int):
+    def __init__(self, stack: contextlib.ExitStack, path: Path, camera: Camera, fps: float, codec: str):
         tmp = stack.enter_context(atomic_path(path))
         self.writer = cv2.VideoWriter(str(tmp), cv2.VideoWriter_fourcc(*codec), float(fps),
                                       (camera.width, camera.height), not camera.grey)
         if not self.writer.isOpened():
             raise RunError(f"{path}: OpenCV cannot write {codec} video here; choose another studio.codec")
-        if codec == "MJPG":
-            self.writer.set(cv2.VIDEOWRITER_PROP_QUALITY, float(quality))
         stack.callback(self.writer.release)
         self.count = 0
 
@@ -209,7 +206,7 @@ def contact_sheet(images, names, frame: int, info: tuple[str, ...] = (), scale: 
 def write_image(path, img: np.ndarray) -> None:
     """Write a PNG atomically."""
     with atomic_path(path) as tmp:
-        if not cv2.imwrite(str(tmp), img):
+        if not cv2.imwrite(str(tmp), img, [cv2.IMWRITE_PNG_COMPRESSION, 9]):
             raise RunError(f"{path}: cannot write the image")
 
 
@@ -301,7 +298,7 @@ def write_take(out, rig: Rig, settings, solids: Solids, truth: Truth, progress=N
     coverage = np.zeros((len(rig.cameras), F))
     t0 = time.perf_counter()
     with contextlib.ExitStack() as stack:
-        vids = [_VideoOut(stack, out / "video" / f"{c.name}.avi", c, rig.fps, settings.codec, settings.quality)
+        vids = [_VideoOut(stack, out / "video" / f"{c.name}.avi", c, rig.fps, settings.codec)
                 for c in rig.cameras]
         for f in range(F):
             images, mks = studio.frame(solids, f, frame_number=f)
@@ -315,8 +312,7 @@ def write_take(out, rig: Rig, settings, solids: Solids, truth: Truth, progress=N
             if progress is not None:
                 progress(f, F, time.perf_counter() - t0)
         for i, c in enumerate(rig.cameras):
-            pv = _VideoOut(stack, out / "background" / f"{c.name}.avi", c, rig.fps, settings.codec,
-                           settings.quality)
+            pv = _VideoOut(stack, out / "background" / f"{c.name}.avi", c, rig.fps, settings.codec)
             for img in studio.plate_frames(i, settings.background_frames):
                 pv.write(img)
     elapsed = time.perf_counter() - t0
@@ -392,7 +388,12 @@ def studio_rig(settings, base=None) -> Rig:
     """The rig of a ``studio:`` section: preset or file, camera subset, image size, fps."""
     from .rig import load_rig
     spec = str(settings.rig_file) if settings.rig_file is not None else settings.rig
-    rig = load_rig(spec, base=base, fps=settings.fps).select(settings.cameras)
+    rig = load_rig(spec, base=base, fps=settings.fps)
+    unknown = [n for n in settings.cameras if n not in rig.names]
+    if unknown:
+        raise InputError(f"studio.cameras: {', '.join(map(repr, unknown))} not in rig {rig.name} "
+                         f"(cameras: {', '.join(rig.names)})")
+    rig = rig.select(settings.cameras)
     if settings.image_size is not None:
         rig = rig.resized(*settings.image_size)
     return rig

@@ -502,7 +502,7 @@ def collect(cfg, paths, progress=log, overlay: bool = True) -> Path:
                       f"{s['likelihood'] / n * 1e3:.0f} ms, resampling+rest {s['resample_other'] / n * 1e3:.0f} ms)")
     notes = [f"Take: {take_dir(cfg)} ({len(take.poses)} frames at {take.fps:g} fps; tracked frames "
              f"{int(frames[0])}..{int(frames[T - 1])}); {cfg.tracker.particles} particles; "
-             f"filter {cfg.tracker.filter}.", "Speed (median over runs):"] + timing
+             f"filter {cfg.tracker.filter}.", "Speed (median over runs): " + "; ".join(t[2:] for t in timing)]
     if getattr(take, "synthetic", False):
         notes.insert(0, "The test sequence is a synthetic join of two takes with a short blend (flagged as joined).")
     report = write_report(out / "report.md", errors, title=f"{cfg.name}", segments=segments,

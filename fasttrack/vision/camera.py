@@ -135,22 +135,27 @@ def rodrigues(rvec) -> np.ndarray:
 
 
 def rotation_vector(R) -> np.ndarray:
-    """Rotation vector (3,) of a rotation matrix (inverse of :func:`rodrigues`, θ ∈ [0, π])."""
+    """Rotation vector (3,) of a rotation matrix (inverse of :func:`rodrigues`, θ ∈ [0, π]).
+
+    θ = atan2(|w|/2, (tr R − 1)/2) with w = (R32 − R23, R13 − R31, R21 − R12); the axis is w/|w|,
+    or near θ = π the dominant column of R − cos θ·I = (1 − cos θ) k kᵀ, signed by w.
+    """
     R = np.asarray(R, dtype=np.float64)
-    c = np.clip((np.trace(R) - 1.0) / 2.0, -1.0, 1.0)
-    theta = float(np.arccos(c))
     w = np.array([R[2, 1] - R[1, 2], R[0, 2] - R[2, 0], R[1, 0] - R[0, 1]])
+    s = 0.5 * float(np.linalg.norm(w))
+    c = 0.5 * (float(np.trace(R)) - 1.0)
+    theta = float(np.arctan2(s, c))
     if theta < 1e-12:
         return 0.5 * w
-    if np.pi - theta < 1e-6:
-        # near π: axis from the symmetric part, sign fixed by the antisymmetric residue
-        B = (R + np.eye(3)) / 2.0
-        i = int(np.argmax(np.diag(B)))
-        k = B[:, i] / np.sqrt(max(B[i, i], 1e-300))
-        if k @ w < 0:
-            k = -k
-        return k * theta
-    return w * (theta / (2.0 * np.sin(theta)))
+    if theta < np.pi - 1e-3:
+        return w * (theta / (2.0 * s))
+    B = (R + R.T) / 2.0 - c * np.eye(3)          # (1 − c) k kᵀ
+    i = int(np.argmax(np.diag(B)))
+    k = B[:, i] / np.sqrt(max(B[i, i] * (1.0 - c), 1e-300))
+    k /= np.linalg.norm(k)
+    if k @ w < 0:
+        k = -k
+    return k * theta
 
 
 def look_at(name: str, position, target, width: int = 640, height: int = 480, focal: float = 800.0,

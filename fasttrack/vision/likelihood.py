@@ -16,13 +16,15 @@ An invalid pose (``valid`` False) gets −inf. A particle with a cone not in fro
 (a sample at z_c ≤ NEAR_PLANE_MM) gets E = 1 for every term in that camera.
 
 One kernel call (:func:`likelihood_kernel`) scores all particles over all cameras, parallel over
-chunks of particles, each chunk owning its scratch rows: per camera it builds the 15 outlines,
-their bounding box, then (if the box meets the foreground's bounding box; otherwise |S∧F| = 0)
-the union's span counts against the row prefix sums of F, and the chamfer sum over the long
-sides. Results do not depend on the thread count.
+chunks of particles, each chunk owning its scratch (hull buffers, scanline rows, a row bitmap):
+per camera it builds the 15 outlines and their bounding box, then (if the box meets the
+foreground's bounding box; otherwise |S∧F| = 0) scan-fills them into the bitmap and counts |S|
+and |S∧F| by popcount against the packed foreground rows (:mod:`fasttrack.vision.raster`), and
+sums the chamfer cost over the long sides. Results do not depend on the thread count.
 
-:class:`FrameObservation` caches, per frame, what the kernel reads: packed cameras, prefix sums,
-|F| and the foreground's bounding box per camera, and the chamfer cost table for a given d_max.
+:class:`FrameObservation` caches, per frame, what the kernel reads: packed cameras, packed
+foreground rows, |F| and the foreground's bounding box per camera, and the chamfer cost table
+for a given d_max.
 """
 from __future__ import annotations
 
@@ -38,14 +40,14 @@ from ..errors import InputError
 from .camera import Camera
 from .outline import check_cones, cone_hull, ellipse_table, long_sides
 from .project import pack_cameras
-from .raster import count_spans, foreground_prefix, new_scratch, polygon_spans
+from .raster import count_bits, foreground_bits, polygon_bits, word_range
 from .settings import CHUNK, LikelihoodSettings
 
 
 class PreparedObservation(NamedTuple):
     """Kernel inputs derived from a FrameObservation (see :meth:`FrameObservation.prepared`)."""
     cams: np.ndarray      # (C, N_CAM) packed cameras
-    prefix: np.ndarray    # (C, H, W+1) int32 row prefix sums of F
+    fbits: np.ndarray     # (C, H, ⌈W/64⌉) uint64 packed rows of F
     f_count: np.ndarray   # (C,) int64 |F|
     f_box: np.ndarray     # (C, 4) float64 (x0, x1, y0, y1) inclusive pixel bounds of F (empty: x0 > x1)
     cost: np.ndarray      # (C, H, W) float64 min(dt, d_max)² / d_max²
@@ -96,14 +98,14 @@ class FrameObservation:
         base = self._cache.get("base")
         if base is None:
             F = self.fg != 0
-            prefix = foreground_prefix(F)
-            f_count = prefix[:, :, -1].sum(axis=1).astype(np.int64)
+            fbits = foreground_bits(F)
+            f_count = F.sum(axis=(1, 2)).astype(np.int64)
             box = np.empty((F.shape[0], 4))
             for c in range(F.shape[0]):
                 cols = np.flatnonzero(F[c].any(axis=0))
                 rows = np.flatnonzero(F[c].any(axis=1))
                 box[c] = (cols[0], cols[-1], rows[0], rows[-1]) if cols.size else (1.0, 0.0, 1.0, 0.0)
-            base = (pack_cameras(self.cameras), prefix, f_count, box)
+            base = (pack_cameras(self.cameras), fbits, f_count, box)
             self._cache["base"] = base
         key = ("cost", float(d_max))
         cost = self._cache.get(key)
@@ -116,7 +118,7 @@ class FrameObservation:
 
 
 @pjit
-def likelihood_kernel(cones, radii, valid, cams, prefix, f_count, f_box, cost, cosp, sinp, K, weights,
+def likelihood_kernel(cones, radii, valid, cams, fbits, f_count, f_box, cost, cosp, sinp, K, weights,
                       inv_s2, need_sil, need_edge, energies, logp):
     """Score cones (P,S,4,3) in all cameras → energies (P,C,3) = (E_sil, E_bi, E_edge), logp (P,).
 
@@ -128,17 +130,20 @@ def likelihood_kernel(cones, radii, valid, cams, prefix, f_count, f_box, cost, c
     H = cost.shape[1]
     W = cost.shape[2]
     M = cosp.shape[0]
+    V = 2 * M + 1
     n_chunks = (P + CHUNK - 1) // CHUNK
     for ch in prange(n_chunks):
+        # per-chunk scratch: projected samples, hulls (slot s at s·V), scanline rows, row bitmap
         px = np.empty(2 * M)
         py = np.empty(2 * M)
         order = np.empty(2 * M, dtype=np.int64)
-        hx = np.empty((S, 2 * M + 1))
-        hy = np.empty((S, 2 * M + 1))
-        hidx = np.empty((S, 2 * M + 1), dtype=np.int64)
+        hx = np.empty(S * V)
+        hy = np.empty(S * V)
+        hidx = np.empty(S * V, dtype=np.int64)
         nv = np.zeros(S, dtype=np.int64)
         sides = np.zeros((2, 4))
-        xl, xr, sa, sb, cnt = new_scratch(H, S, 2 * M)
+        yc = np.empty(V, dtype=np.int64)
+        bits = np.zeros((H, fbits.shape[2]), dtype=np.uint64)
         for p in range(ch * CHUNK, min(P, (ch + 1) * CHUNK)):
             if not valid[p]:
                 logp[p] = -np.inf
@@ -146,6 +151,7 @@ def likelihood_kernel(cones, radii, valid, cams, prefix, f_count, f_box, cost, c
                     for t in range(3):
                         energies[p, c, t] = np.nan
                 continue
+            cp = cones[p]
             total = 0.0
             for c in range(C):
                 cam = cams[c]
@@ -155,18 +161,17 @@ def likelihood_kernel(cones, radii, valid, cams, prefix, f_count, f_box, cost, c
                 by0 = np.inf
                 by1 = -np.inf
                 for s in range(S):
-                    n = cone_hull(cones[p, s], radii[s], cam, cosp, sinp, px, py, order, hx[s], hy[s], hidx[s])
+                    base = s * V
+                    n = cone_hull(cp, s, radii, cam, cosp, sinp, px, py, order, hx, hy, hidx, base)
                     if n < 0:
                         behind = True
                         break
                     nv[s] = n
-                    for i in range(n):
-                        x = hx[s, i]
-                        y = hy[s, i]
-                        bx0 = min(bx0, x)
-                        bx1 = max(bx1, x)
-                        by0 = min(by0, y)
-                        by1 = max(by1, y)
+                    for i in range(base, base + n):
+                        bx0 = min(bx0, hx[i])
+                        bx1 = max(bx1, hx[i])
+                        by0 = min(by0, hy[i])
+                        by1 = max(by1, hy[i])
                 e_sil = 1.0
                 e_bi = 1.0
                 e_edge = 1.0
@@ -180,18 +185,19 @@ def likelihood_kernel(cones, radii, valid, cams, prefix, f_count, f_box, cost, c
                         r0 = H
                         r1 = 0
                         for s in range(S):
-                            a, b = polygon_spans(hx[s], hy[s], nv[s], W, H, xl, xr, sa, sb, cnt)
+                            a, b = polygon_bits(hx, hy, s * V, nv[s], W, H, yc, bits)
                             if a < b:
                                 r0 = min(r0, a)
                                 r1 = max(r1, b)
-                        tot, sf = count_spans(sa, sb, cnt, r0, r1, prefix[c])
+                        w0, w1 = word_range(bx0, bx1, W)
+                        tot, sf = count_bits(bits, fbits[c], r0, r1, w0, w1)
                         e_sil = (tot - sf) / tot if tot > 0 else 1.0
                         e_bi = 0.5 * e_sil + 0.5 * (fc - sf) / fc
                     if need_edge:
                         acc = 0.0
                         m = 0
                         for s in range(S):
-                            ns = long_sides(hx[s], hy[s], hidx[s], nv[s], M, sides)
+                            ns = long_sides(hx, hy, hidx, s * V, nv[s], M, sides)
                             for q in range(ns):
                                 x0 = sides[q, 0]
                                 y0 = sides[q, 1]
@@ -231,7 +237,7 @@ def _run(cones, radii, valid, obs: FrameObservation, settings: LikelihoodSetting
     cosp, sinp = ellipse_table(settings.ellipse_samples)
     energies = np.empty((P, len(obs.cameras), 3))
     logp = np.empty(P)
-    likelihood_kernel(c, r, v, prep.cams, prep.prefix, prep.f_count, prep.f_box, prep.cost, cosp, sinp,
+    likelihood_kernel(c, r, v, prep.cams, prep.fbits, prep.f_count, prep.f_box, prep.cost, cosp, sinp,
                       int(settings.edge_samples), np.array(settings.weights, dtype=np.float64),
                       1.0 / float(settings.sigma) ** 2, bool(need_sil), bool(need_edge), energies, logp)
     return logp, energies

@@ -202,13 +202,17 @@ def likelihood_reference(cones, radii, valid, obs: FrameObservation, settings: L
                 inside = (ix >= 0) & (ix < W) & (iy >= 0) & (iy < H)
                 vals = np.ones(len(q))
                 vals[inside] = cost[iy[inside].astype(int), ix[inside].astype(int)]
-                e_edge = float(vals.sum() / len(q))
+                e_edge = float(np.add.accumulate(vals)[-1]) / len(q)    # sequential sum, as the kernel
             else:
                 e_edge = 1.0
             E[p, ci] = (e_sil, 0.5 * e_sil + 0.5 * e_f, e_edge)
     logp = np.full(P, -np.inf)
-    ok = valid
-    logp[ok] = -(1.0 / settings.sigma ** 2) * np.einsum("pct,t->p", E[ok], w)
+    inv_s2 = 1.0 / float(settings.sigma) ** 2
+    for p in np.flatnonzero(valid):
+        total = 0.0
+        for ci in range(C):
+            total += w[0] * E[p, ci, 0] + w[1] * E[p, ci, 1] + w[2] * E[p, ci, 2]
+        logp[p] = -inv_s2 * total
     return logp, E
 
 

@@ -7,15 +7,18 @@ unit cross-section axes u, v) with semi-axes (a0, b0, a1, b1) has the end ellips
 
 sampled at M points each. κ = sqrt(2π / (M sin(2π/M))) makes each inscribed M-gon's area equal to
 its ellipse's (κ = 1.054 for M = 8), so that silhouettes are not biased small. The projected outline
-of the cone is the convex hull of the 2M projected points, computed by Andrew's monotone chain
-(counter-clockwise in (u, v), i.e. positive shoelace area Σ u_i v_{i+1} − u_{i+1} v_i). All 2M
-points must be in front of the camera (z_c > NEAR_PLANE_MM); otherwise the cone has no outline
-(vertex count −1).
+of the cone is the convex hull of the 2M projected points (counter-clockwise in (u, v), i.e.
+positive shoelace area Σ u_i v_{i+1} − u_{i+1} v_i): Andrew's monotone chain in general
+(:func:`convex_hull`), and a linear-time merge of the two convex end polygons when they are
+separated along the cone's projected axis (:func:`two_polygon_hull`, the common case; the same
+polygon). All 2M points must be in front of the camera (z_c > NEAR_PLANE_MM); otherwise the cone
+has no outline (vertex count −1).
 
 The *long sides* of an outline are the hull edges joining a point of one end ellipse to a point
 of the other (the "bridges"); the two longest are kept for chamfer edge sampling, at the points
 ``q0 + t (q1 − q0)``, ``t = (k + ½)/K``, k = 0 … K−1.
 
+* :func:`convex_hull`, :func:`two_polygon_hull` — serial njit hull workers.
 * :func:`cone_hull` — serial njit worker: one cone, one packed camera → hull vertices, end labels.
 * :func:`long_sides` — serial njit worker: the two longest bridges of a hull.
 * :func:`outline_kernel` — parallel driver over particles for one camera.
@@ -32,7 +35,7 @@ from numba import prange
 from .._jit import njit, pjit
 from ..errors import InputError
 from .camera import Camera
-from .project import camera_point, camera_vector, image_point, pack_camera
+from .project import DISTORTED, camera_point, camera_vector, image_point, pack_camera
 from .settings import COORD_LIMIT, HULL_TOL, NEAR_PLANE_MM
 
 
@@ -53,11 +56,12 @@ def _cross(ox, oy, ax, ay, bx, by):
 
 
 @njit
-def convex_hull(px, py, n, order, hx, hy, hidx):
-    """Andrew's monotone chain of points (px, py)[:n] → hull (hx, hy)[:h], source indices hidx[:h].
+def convex_hull(px, py, n, order, hx, hy, hidx, base):
+    """Andrew's monotone chain of points (px, py)[:n] → hull (hx, hy)[base:base+h], source indices hidx.
 
     Counter-clockwise (positive shoelace area), no repeated first vertex, collinear points dropped.
-    ``order`` (≥ n ints) is scratch; hx, hy, hidx need room for n + 1 entries. Returns h.
+    ``order`` (≥ n ints) is scratch; hx, hy, hidx need room for n + 1 entries after ``base``.
+    Returns h.
     """
     # insertion sort of indices by (x, y)
     for i in range(n):
@@ -75,21 +79,21 @@ def convex_hull(px, py, n, order, hx, hy, hidx):
         h = 0
         for i in range(n):
             k = order[i]
-            if h == 0 or px[k] != hx[h - 1] or py[k] != hy[h - 1]:
-                hx[h] = px[k]
-                hy[h] = py[k]
-                hidx[h] = k
+            if h == 0 or px[k] != hx[base + h - 1] or py[k] != hy[base + h - 1]:
+                hx[base + h] = px[k]
+                hy[base + h] = py[k]
+                hidx[base + h] = k
                 h += 1
         return h
     # lower chain, then upper chain; the last two hull vertices are kept in (ax, ay), (bx, by)
-    hx[0] = px[order[0]]
-    hy[0] = py[order[0]]
-    hidx[0] = order[0]
+    hx[base + 0] = px[order[0]]
+    hy[base + 0] = py[order[0]]
+    hidx[base + 0] = order[0]
     h = 1
     ax = 0.0
     ay = 0.0
-    bx = hx[0]
-    by = hy[0]
+    bx = hx[base + 0]
+    by = hy[base + 0]
     for i in range(1, n):                  # lower chain
         k = order[i]
         x = px[k]
@@ -99,11 +103,11 @@ def convex_hull(px, py, n, order, hx, hy, hidx):
             bx = ax
             by = ay
             if h >= 2:
-                ax = hx[h - 2]
-                ay = hy[h - 2]
-        hx[h] = x
-        hy[h] = y
-        hidx[h] = k
+                ax = hx[base + h - 2]
+                ay = hy[base + h - 2]
+        hx[base + h] = x
+        hy[base + h] = y
+        hidx[base + h] = k
         h += 1
         ax = bx
         ay = by
@@ -119,11 +123,11 @@ def convex_hull(px, py, n, order, hx, hy, hidx):
             bx = ax
             by = ay
             if h >= 2:
-                ax = hx[h - 2]
-                ay = hy[h - 2]
-        hx[h] = x
-        hy[h] = y
-        hidx[h] = k
+                ax = hx[base + h - 2]
+                ay = hy[base + h - 2]
+        hx[base + h] = x
+        hy[base + h] = y
+        hidx[base + h] = k
         h += 1
         ax = bx
         ay = by
@@ -140,19 +144,6 @@ def _wrap(k, M):
     if k < 0:
         return k + M
     return k
-
-
-@njit
-def _support(px, py, base, M, nx, ny):
-    """Index k < M of the polygon vertex (px, py)[base + k] farthest in direction (nx, ny)."""
-    best = 0
-    bv = px[base] * nx + py[base] * ny
-    for k in range(1, M):
-        v = px[base + k] * nx + py[base + k] * ny
-        if v > bv:
-            bv = v
-            best = k
-    return best
 
 
 @njit
@@ -206,135 +197,187 @@ def _supports_all(px, py, n, x0, y0, x1, y1):
 
 
 @njit
-def two_polygon_hull(px, py, M, order, hx, hy, hidx):
+def two_polygon_hull(px, py, M, order, hx, hy, hidx, base, check):
     """Convex hull of two convex M-gons (px, py)[0:M] and [M:2M] (each in cyclic order, either sense).
 
-    Finds the two bridges (common supporting lines) by a tangent walk from the vertices extreme
-    across the centre line, checks that each supports all 2M points, and concatenates the
-    polygons' outer arcs (counter-clockwise). Falls back to :func:`convex_hull` when a polygon is
-    degenerate or contains the other. Same outputs as :func:`convex_hull` (except that collinear
-    vertices on the arcs are kept).
+    Fast path for two convex polygons separated along their centre line d (max_A x·d < min_B x·d,
+    the usual case of a cone seen from the side): their hull has exactly two bridges (common
+    outer tangents), found by a tangent walk from the vertices extreme across d; the hull is the
+    outer arc of each polygon between the bridges (counter-clockwise). A pinhole camera maps the
+    convex end polygons to convex polygons, so local tangency is global; with ``check``
+    (distorted cameras, whose images may be slightly non-convex) each bridge is verified to
+    support all 2M points and the result to be convex. Everything else (overlapping or
+    degenerate polygons, an unsettled walk, a failed check) goes to :func:`convex_hull`. Same
+    polygon as :func:`convex_hull` (collinear vertices on the arcs are kept).
     """
     n = 2 * M
+    # orientation (twice the signed areas) and centroids
     area0 = 0.0
     area1 = 0.0
     cx0 = 0.0
     cy0 = 0.0
     cx1 = 0.0
     cy1 = 0.0
+    q = M - 1
     for k in range(M):
-        k1 = k + 1 if k + 1 < M else 0
-        area0 += px[k] * py[k1] - px[k1] * py[k]
-        area1 += px[M + k] * py[M + k1] - px[M + k1] * py[M + k]
+        area0 += px[q] * py[k] - px[k] * py[q]
+        area1 += px[M + q] * py[M + k] - px[M + k] * py[M + q]
         cx0 += px[k]
         cy0 += py[k]
         cx1 += px[M + k]
         cy1 += py[M + k]
+        q = k
     dx = (cx1 - cx0) / M
     dy = (cy1 - cy0) / M
     if area0 == 0.0 or area1 == 0.0 or (dx == 0.0 and dy == 0.0):
-        return convex_hull(px, py, n, order, hx, hy, hidx)
+        return convex_hull(px, py, n, order, hx, hy, hidx, base)
+    # separation along d (then the hull has exactly two bridges) and the vertices extreme across d:
+    # bridge A_i → B_j on the right of d (normal (dy, −dx)), bridge B_k → A_l on its left
+    tA = -np.inf
+    tB = np.inf
+    qa_hi = -np.inf
+    qa_lo = np.inf
+    qb_hi = -np.inf
+    qb_lo = np.inf
+    i = 0
+    j = 0
+    k = 0
+    l = 0
+    for m in range(M):
+        xa = px[m]
+        ya = py[m]
+        xb = px[M + m]
+        yb = py[M + m]
+        tA = max(tA, xa * dx + ya * dy)
+        tB = min(tB, xb * dx + yb * dy)
+        qa = xa * dy - ya * dx
+        qb = xb * dy - yb * dx
+        if qa > qa_hi:
+            qa_hi = qa
+            i = m
+        if qa < qa_lo:
+            qa_lo = qa
+            l = m
+        if qb > qb_hi:
+            qb_hi = qb
+            j = m
+        if qb < qb_lo:
+            qb_lo = qb
+            k = m
+    if not (tA < tB):
+        return convex_hull(px, py, n, order, hx, hy, hidx, base)
     s0 = 1 if area0 > 0.0 else -1
     s1 = 1 if area1 > 0.0 else -1
-    # bridge A_i → B_j on the right of the centre line, bridge B_k → A_l on its left
-    i = _support(px, py, 0, M, dy, -dx)
-    j = _support(px, py, M, M, dy, -dx)
     i, j, ok1 = _tangent(px, py, M, 0, s0, M, s1, i, j)
-    k = _support(px, py, M, M, -dy, dx)
-    l = _support(px, py, 0, M, -dy, dx)
     k, l, ok2 = _tangent(px, py, M, M, s1, 0, s0, k, l)
-    if not (ok1 and ok2 and _supports_all(px, py, n, px[i], py[i], px[M + j], py[M + j])
-            and _supports_all(px, py, n, px[M + k], py[M + k], px[l], py[l])):
-        return convex_hull(px, py, n, order, hx, hy, hidx)
-    # arcs of A from l to i and of B from j to k; a reflex turn (strong distortion) → general hull
+    if not (ok1 and ok2):
+        return convex_hull(px, py, n, order, hx, hy, hidx, base)
+    if check and not (_supports_all(px, py, n, px[i], py[i], px[M + j], py[M + j])
+                      and _supports_all(px, py, n, px[M + k], py[M + k], px[l], py[l])):
+        return convex_hull(px, py, n, order, hx, hy, hidx, base)
+    # arcs of A from l to i and of B from j to k; (check) a reflex turn → general hull
     h = 0
     m = l
     for _ in range(M):
-        hx[h] = px[m]
-        hy[h] = py[m]
-        hidx[h] = m
+        hx[base + h] = px[m]
+        hy[base + h] = py[m]
+        hidx[base + h] = m
         h += 1
         if m == i:
             break
         m = _wrap(m + s0, M)
     m = j
     for _ in range(M):
-        hx[h] = px[M + m]
-        hy[h] = py[M + m]
-        hidx[h] = M + m
+        hx[base + h] = px[M + m]
+        hy[base + h] = py[M + m]
+        hidx[base + h] = M + m
         h += 1
         if m == k:
             break
         m = _wrap(m + s1, M)
+    if not check:
+        return h
     for q in range(h):
         q1 = q + 1 if q + 1 < h else 0
         q2 = q1 + 1 if q1 + 1 < h else 0
-        if _cross(hx[q], hy[q], hx[q1], hy[q1], hx[q2], hy[q2]) < 0.0:
-            return convex_hull(px, py, n, order, hx, hy, hidx)
+        if _cross(hx[base + q], hy[base + q], hx[base + q1], hy[base + q1], hx[base + q2], hy[base + q2]) < 0.0:
+            return convex_hull(px, py, n, order, hx, hy, hidx, base)
     return h
 
 
 @njit
-def cone_hull(cone, radii, cam, cosp, sinp, px, py, order, hx, hy, hidx):
-    """Outline of one cone (4,3) with radii (4,) in packed camera ``cam`` (module docstring).
+def cone_hull(cones_p, s, radii, cam, cosp, sinp, px, py, order, hx, hy, hidx, base):
+    """Outline of cone ``cones_p[s]`` (4,3) with semi-axes ``radii[s]`` in packed camera ``cam``.
 
-    Writes the 2M projected samples to px, py (end 0 first), the hull to hx, hy with source indices
-    hidx (index ≥ M ⇔ distal end). Returns the vertex count, or −1 if a sample is not in front of
-    the camera.
+    Writes the 2M projected samples to px, py (end 0 first) and the hull to hx, hy from ``base``
+    with source indices hidx (index ≥ M ⇔ distal end). Returns the vertex count, or −1 if a sample
+    is not in front of the camera. (Whole arrays and indices are passed, not per-cone views:
+    creating views in the innermost loop costs reference counting.)
     """
     M = cosp.shape[0]
-    # camera coordinates of the centres and of the axes (R p + T, R u, R v)
-    ux, uy, uz = camera_vector(cam, cone[2, 0], cone[2, 1], cone[2, 2])
-    vx, vy, vz = camera_vector(cam, cone[3, 0], cone[3, 1], cone[3, 2])
+    # camera coordinates of the axes R u, R v and of the centres R p + T
+    ux, uy, uz = camera_vector(cam, cones_p[s, 2, 0], cones_p[s, 2, 1], cones_p[s, 2, 2])
+    vx, vy, vz = camera_vector(cam, cones_p[s, 3, 0], cones_p[s, 3, 1], cones_p[s, 3, 2])
     for e in range(2):
-        a = radii[2 * e]
-        b = radii[2 * e + 1]
-        cx, cy, cz = camera_point(cam, cone[e, 0], cone[e, 1], cone[e, 2])
-        for k in range(M):
-            ca = a * cosp[k]
-            sb = b * sinp[k]
-            xc = cx + ca * ux + sb * vx
-            yc = cy + ca * uy + sb * vy
-            zc = cz + ca * uz + sb * vz
-            if not (zc > NEAR_PLANE_MM):
-                return -1
+        a = radii[s, 2 * e]
+        b = radii[s, 2 * e + 1]
+        cx, cy, cz = camera_point(cam, cones_p[s, e, 0], cones_p[s, e, 1], cones_p[s, e, 2])
+        aux = a * ux
+        auy = a * uy
+        auz = a * uz
+        bvx = b * vx
+        bvy = b * vy
+        bvz = b * vz
+        zmin = np.inf
+        for k in range(M):                  # no early exit: the loop vectorises
+            c = cosp[k]
+            sn = sinp[k]
+            xc = cx + c * aux + sn * bvx
+            yc = cy + c * auy + sn * bvy
+            zc = cz + c * auz + sn * bvz
+            zmin = min(zmin, zc)
             u, v = image_point(cam, xc, yc, zc)
             i = e * M + k
             px[i] = min(max(u, -COORD_LIMIT), COORD_LIMIT)
             py[i] = min(max(v, -COORD_LIMIT), COORD_LIMIT)
-    return two_polygon_hull(px, py, M, order, hx, hy, hidx)
+        if not (zmin > NEAR_PLANE_MM):
+            return -1
+    return two_polygon_hull(px, py, M, order, hx, hy, hidx, base, cam[DISTORTED] != 0.0)
 
 
 @njit
-def long_sides(hx, hy, hidx, n, M, sides):
+def long_sides(hx, hy, hidx, base, n, M, sides):
     """The two longest hull edges joining the two end ellipses → sides (2, 4) = (x0, y0, x1, y1).
 
-    Returns how many were found (0, 1 or 2); the longer one is ``sides[0]``.
+    The hull is (hx, hy, hidx)[base:base+n]. Returns how many were found (0, 1 or 2); the longer
+    one is ``sides[0]``.
     """
     best0 = -1.0
     best1 = -1.0
     found = 0
     for i in range(n):
         j = i + 1 if i + 1 < n else 0
-        if (hidx[i] >= M) != (hidx[j] >= M):
-            dx = hx[j] - hx[i]
-            dy = hy[j] - hy[i]
-            L = dx * dx + dy * dy
+        if (hidx[base + i] >= M) != (hidx[base + j] >= M):
+            x0 = hx[base + i]
+            y0 = hy[base + i]
+            x1 = hx[base + j]
+            y1 = hy[base + j]
+            L = (x1 - x0) * (x1 - x0) + (y1 - y0) * (y1 - y0)
             if L > best0:
                 for q in range(4):
                     sides[1, q] = sides[0, q]
                 best1 = best0
                 best0 = L
-                sides[0, 0] = hx[i]
-                sides[0, 1] = hy[i]
-                sides[0, 2] = hx[j]
-                sides[0, 3] = hy[j]
+                sides[0, 0] = x0
+                sides[0, 1] = y0
+                sides[0, 2] = x1
+                sides[0, 3] = y1
             elif L > best1:
                 best1 = L
-                sides[1, 0] = hx[i]
-                sides[1, 1] = hy[i]
-                sides[1, 2] = hx[j]
-                sides[1, 3] = hy[j]
+                sides[1, 0] = x0
+                sides[1, 1] = y0
+                sides[1, 2] = x1
+                sides[1, 3] = y1
             found += 1
     return min(found, 2)
 
@@ -346,28 +389,29 @@ def outline_kernel(cones, radii, cam, cosp, sinp, hulls, nverts, hidx, sides, ns
     P = cones.shape[0]
     S = cones.shape[1]
     M = cosp.shape[0]
+    V = 2 * M + 1
     for p in prange(P):
         px = np.empty(2 * M)
         py = np.empty(2 * M)
         order = np.empty(2 * M, dtype=np.int64)
-        hx = np.empty(2 * M + 1)
-        hy = np.empty(2 * M + 1)
-        hi = np.empty(2 * M + 1, dtype=np.int64)
+        hx = np.empty(V)
+        hy = np.empty(V)
+        hi = np.empty(V, dtype=np.int64)
         sd = np.zeros((2, 4))
+        cp = cones[p]
         for s in range(S):
-            n = cone_hull(cones[p, s], radii[s], cam, cosp, sinp, px, py, order, hx, hy, hi)
+            n = cone_hull(cp, s, radii, cam, cosp, sinp, px, py, order, hx, hy, hi, 0)
             nverts[p, s] = n
             nsides[p, s] = 0
             for i in range(2 * M):
                 hulls[p, s, i, 0] = hx[i] if i < n else np.nan
                 hulls[p, s, i, 1] = hy[i] if i < n else np.nan
                 hidx[p, s, i] = hi[i] if i < n else -1
-            if n > 0:
-                m = long_sides(hx, hy, hi, n, M, sd)
-                nsides[p, s] = m
-                for q in range(2):
-                    for r in range(4):
-                        sides[p, s, q, r] = sd[q, r] if q < m else np.nan
+            m = long_sides(hx, hy, hi, 0, n, M, sd) if n > 0 else 0
+            nsides[p, s] = m
+            for q in range(2):
+                for r in range(4):
+                    sides[p, s, q, r] = sd[q, r] if q < m else np.nan
 
 
 @dataclass(frozen=True)

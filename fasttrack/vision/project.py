@@ -72,8 +72,9 @@ def camera_vector(cam, X, Y, Z):
 @njit
 def image_point(cam, xc, yc, zc):
     """Camera coordinates → pixel (u, v) (normalise, distort, apply K with skew); needs z_c ≠ 0."""
-    x = xc / zc
-    y = yc / zc
+    iz = 1.0 / zc
+    x = xc * iz
+    y = yc * iz
     if cam[DISTORTED] != 0.0:
         r2 = x * x + y * y
         radial = 1.0 + r2 * (cam[K1] + r2 * (cam[K2] + r2 * cam[K3]))

@@ -15,184 +15,206 @@ count of a polygon tends to its area. (``cv2.fillConvexPoly`` rounds vertices to
 its outline's Bresenham pixels, so it differs from this rule on boundary pixels only;
 :mod:`fasttrack.vision.naive` has a plain NumPy version of this rule and the cv2 form.)
 
-Counts. A particle's silhouette S is the union of its polygons. Per row, each convex polygon adds
-one span [a, b) to a per-row list (per-thread scratch, one entry per polygon); the spans are
-merged and, with the row prefix sums of the foreground ``prefix[y, x] = Σ_{x' < x} F[y, x']``
-(:func:`foreground_prefix`), each merged span contributes b − a to |S| and
-``prefix[y, b] − prefix[y, a]`` to |S∧F| in O(1). Then |S∧¬F| = |S| − |S∧F| and
-|F∧¬S| = |F| − |S∧F|. No full frame is allocated per particle.
+Counts. A particle's silhouette S is the union of its polygons. Each polygon's row spans
+[⌈x_l⌉, ⌈x_r⌉) are OR-ed into a per-thread row bitmap (bit x mod 64 of word x div 64, only the
+rows and words of the particle's bounding box are touched), so the union needs no span sorting
+or merging; then per 64-pixel word ``|S| += popcount(s)`` and ``|S∧F| += popcount(s & f)``
+against the packed foreground bits (:func:`foreground_bits`), O(1) per word — the bitwise
+counterpart of per-row prefix sums (measured faster here than sorted span lists with integral
+rows). |S∧¬F| = |S| − |S∧F|, |F∧¬S| = |F| − |S∧F|. No full frame is allocated per particle.
 
-* :func:`polygon_spans`, :func:`count_spans`, :func:`fill_spans` — serial njit workers.
-* :func:`counts_kernel`, :func:`raster_kernel` — parallel drivers (per-particle items).
-* :func:`silhouette_counts`, :func:`rasterize`, :func:`foreground_prefix` — public.
+* :func:`popcount64` — LLVM ``ctpop`` intrinsic.
+* :func:`polygon_bits`, :func:`count_bits`, :func:`bits_to_mask` — serial njit workers.
+* :func:`counts_kernel`, :func:`raster_kernel` — parallel drivers (per-item).
+* :func:`silhouette_counts`, :func:`rasterize`, :func:`foreground_bits` — public.
 """
 from __future__ import annotations
 
 import math
 
 import numpy as np
-from numba import prange
+from numba import prange, types
+from numba.extending import intrinsic
 
 from .._jit import njit, pjit
 from ..errors import InputError
-from .settings import CHUNK
+
+#: all 64 bits set
+ALL_ONES = np.uint64(0xFFFFFFFFFFFFFFFF)
+
+
+@intrinsic
+def popcount64(typingctx, x):
+    """Number of set bits of an integer (LLVM ctpop), as int64."""
+    if not isinstance(x, types.Integer):
+        return None
+
+    def codegen(context, builder, signature, args):
+        r = builder.ctpop(args[0])
+        if r.type.width < 64:
+            r = builder.zext(r, context.get_value_type(types.int64))
+        return r
+    return types.int64(x), codegen
 
 
 @njit
-def polygon_spans(hx, hy, n, W, H, xl, xr, sa, sb, cnt):
-    """Append the row spans of the convex polygon (hx, hy)[:n] to the per-row lists (sa, sb, cnt).
+def _or_span(bits, ry, a, b):
+    """Set bits a … b (inclusive, 0 ≤ a ≤ b) of bitmap row ry."""
+    wa = a >> 6
+    wb = b >> 6
+    ma = ALL_ONES << np.uint64(a & 63)
+    mb = ALL_ONES >> np.uint64(63 - (b & 63))
+    if wa == wb:
+        bits[ry, wa] |= ma & mb
+    else:
+        bits[ry, wa] |= ma
+        for w in range(wa + 1, wb):
+            bits[ry, w] = ALL_ONES
+        bits[ry, wb] |= mb
 
-    xl, xr (H,) float64 are scratch. Spans are clipped to [0, W) × [0, H) and empty ones skipped.
-    Returns the row range (r0, r1) it touched (r0 ≥ r1: none).
+
+@njit
+def polygon_bits(hx, hy, base, n, W, H, yc, bits):
+    """OR the pixels of the convex polygon (hx, hy)[base:base+n] into the row bitmap ``bits`` (H, NW).
+
+    Walks the right chain (forward from the top vertex) and the left chain (backward) row by
+    row; ``yc`` (≥ n,) int64 is scratch for the vertices' ⌈v⌉. Rows are clipped to [0, H),
+    columns to [0, W). Returns the row range (r0, r1) it touched (r0 ≥ r1: none).
     """
     if n < 3:
         return 0, 0
-    ymin = hy[0]
-    ymax = hy[0]
-    for i in range(1, n):
-        y = hy[i]
+    top = 0
+    ymin = hy[base]
+    ymax = hy[base]
+    for i in range(n):
+        y = hy[base + i]
+        yc[i] = math.ceil(y)
         if y < ymin:
             ymin = y
+            top = i
         if y > ymax:
             ymax = y
     r0 = max(math.ceil(ymin), 0)
     r1 = min(math.ceil(ymax), H)
     if r0 >= r1:
         return 0, 0
-    for ry in range(r0, r1):
-        xl[ry] = np.inf
-        xr[ry] = -np.inf
-    for i in range(n):
-        j = i + 1 if i + 1 < n else 0
-        y0 = hy[i]
-        y1 = hy[j]
-        if y0 == y1:
-            continue
-        if y0 < y1:          # v increasing: right side
-            xa = hx[i]
-            ya = y0
-            xb = hx[j]
-            yb = y1
-        else:                # left side
-            xa = hx[j]
-            ya = y1
-            xb = hx[i]
-            yb = y0
-        lo = max(math.ceil(ya), r0)
-        hi = min(math.ceil(yb), r1)
-        if lo >= hi:
-            continue
-        slope = (xb - xa) / (yb - ya)
-        if y0 < y1:
-            for ry in range(lo, hi):
-                x = xa + (ry - ya) * slope
-                if x > xr[ry]:
-                    xr[ry] = x
-        else:
-            for ry in range(lo, hi):
-                x = xa + (ry - ya) * slope
-                if x < xl[ry]:
-                    xl[ry] = x
     fW = float(W)
+    # current right edge R_i → R_i+1 (forward) and left edge L_i−1 ← L_i (backward)
+    ir = top
+    jr = ir + 1 if ir + 1 < n else 0
+    while yc[jr] <= r0:
+        ir = jr
+        jr = ir + 1 if ir + 1 < n else 0
+    xa_r = hx[base + ir]
+    ya_r = hy[base + ir]
+    sl_r = (hx[base + jr] - xa_r) / (hy[base + jr] - ya_r)
+    il = top
+    jl = il - 1 if il > 0 else n - 1
+    while yc[jl] <= r0:
+        il = jl
+        jl = il - 1 if il > 0 else n - 1
+    xa_l = hx[base + il]
+    ya_l = hy[base + il]
+    sl_l = (hx[base + jl] - xa_l) / (hy[base + jl] - ya_l)
     for ry in range(r0, r1):
-        a = math.ceil(min(max(xl[ry], 0.0), fW))
-        b = math.ceil(min(max(xr[ry], 0.0), fW))
-        if a < b:
-            k = cnt[ry]
-            sa[ry, k] = a
-            sb[ry, k] = b
-            cnt[ry] = k + 1
+        if ry >= yc[jr]:
+            while yc[jr] <= ry:
+                ir = jr
+                jr = ir + 1 if ir + 1 < n else 0
+            xa_r = hx[base + ir]
+            ya_r = hy[base + ir]
+            sl_r = (hx[base + jr] - xa_r) / (hy[base + jr] - ya_r)
+        if ry >= yc[jl]:
+            while yc[jl] <= ry:
+                il = jl
+                jl = il - 1 if il > 0 else n - 1
+            xa_l = hx[base + il]
+            ya_l = hy[base + il]
+            sl_l = (hx[base + jl] - xa_l) / (hy[base + jl] - ya_l)
+        xl = xa_l + (ry - ya_l) * sl_l
+        xr = xa_r + (ry - ya_r) * sl_r
+        a = math.ceil(min(max(xl, 0.0), fW))
+        b = math.ceil(min(max(xr, 0.0), fW)) - 1     # last pixel
+        if a <= b:
+            _or_span(bits, ry, a, b)
     return r0, r1
 
 
 @njit
-def _sort_spans(sa, sb, ry, k):
-    """Insertion sort of row ry's first k spans by start."""
-    for i in range(1, k):
-        a = sa[ry, i]
-        b = sb[ry, i]
-        j = i - 1
-        while j >= 0 and sa[ry, j] > a:
-            sa[ry, j + 1] = sa[ry, j]
-            sb[ry, j + 1] = sb[ry, j]
-            j -= 1
-        sa[ry, j + 1] = a
-        sb[ry, j + 1] = b
-
-
-@njit
-def count_spans(sa, sb, cnt, r0, r1, prefix):
-    """Merge the span lists of rows [r0, r1) and count: returns (|S|, |S∧F|); empties the lists.
-
-    ``prefix`` (H, W+1) holds the row prefix sums of F (|S∧F| of a span [a, b) = prefix[y,b] − prefix[y,a]).
-    """
+def count_bits(bits, fbits, r0, r1, w0, w1):
+    """(|S|, |S∧F|) over rows [r0, r1) and words [w0, w1) of the bitmap S; clears what it reads."""
     S = 0
     SF = 0
     for ry in range(r0, r1):
-        k = cnt[ry]
-        if k == 0:
-            continue
-        cnt[ry] = 0
-        if k > 1:
-            _sort_spans(sa, sb, ry, k)
-        ca = sa[ry, 0]
-        cb = sb[ry, 0]
-        for i in range(1, k):
-            a = sa[ry, i]
-            b = sb[ry, i]
-            if a <= cb:
-                if b > cb:
-                    cb = b
-            else:
-                S += cb - ca
-                SF += prefix[ry, cb] - prefix[ry, ca]
-                ca = a
-                cb = b
-        S += cb - ca
-        SF += prefix[ry, cb] - prefix[ry, ca]
+        for w in range(w0, w1):
+            s = bits[ry, w]
+            if s != 0:
+                S += popcount64(s)
+                SF += popcount64(s & fbits[ry, w])
+                bits[ry, w] = 0
     return S, SF
 
 
 @njit
-def fill_spans(sa, sb, cnt, r0, r1, mask):
-    """Set mask[y, a:b] = 1 for the listed spans of rows [r0, r1); empties the lists."""
+def bits_to_mask(bits, r0, r1, mask):
+    """mask[y, x] = 1 where bit x of row y is set (rows [r0, r1)); clears the bitmap rows."""
+    W = mask.shape[1]
     for ry in range(r0, r1):
-        for i in range(cnt[ry]):
-            for x in range(sa[ry, i], sb[ry, i]):
-                mask[ry, x] = 1
-        cnt[ry] = 0
+        for w in range(bits.shape[1]):
+            s = bits[ry, w]
+            if s != 0:
+                for q in range(64):
+                    if (s >> np.uint64(q)) & np.uint64(1):
+                        mask[ry, w * 64 + q] = 1
+                bits[ry, w] = 0
 
 
 @njit
-def new_scratch(H, S, V):
-    """Per-thread scratch: xl, xr (H,), span lists sa, sb (H, S) and counts cnt (H,) (zeroed)."""
-    return (np.empty(H), np.empty(H), np.empty((H, S), dtype=np.int64), np.empty((H, S), dtype=np.int64),
-            np.zeros(H, dtype=np.int64))
+def word_range(x0, x1, W):
+    """Words [w0, w1) of a bitmap row that hold the pixel columns of a box with x ∈ [x0, x1]."""
+    a = math.ceil(min(max(x0, 0.0), float(W)))
+    b = math.ceil(min(max(x1, 0.0), float(W)))
+    return a >> 6, (b + 63) >> 6
+
+
+@njit
+def _load_item(hulls, nverts, n, hx, hy, V):
+    """Copy item n's hulls (S,V,2) into flat buffers (slot s at s·V); returns its x range."""
+    x0 = np.inf
+    x1 = -np.inf
+    for s in range(hulls.shape[1]):
+        for i in range(max(nverts[n, s], 0)):
+            hx[s * V + i] = hulls[n, s, i, 0]
+            hy[s * V + i] = hulls[n, s, i, 1]
+            x0 = min(x0, hulls[n, s, i, 0])
+            x1 = max(x1, hulls[n, s, i, 0])
+    return x0, x1
 
 
 @pjit
-def counts_kernel(hulls, nverts, H, W, prefix, f_count, out):
-    """Union silhouettes of hulls (N,S,V,2) with nverts (N,S) → out (N,3) = (|S|, |S∧¬F|, |F∧¬S|).
-
-    Parallel over chunks of CHUNK items; each chunk owns its scratch rows.
-    """
+def counts_kernel(hulls, nverts, W, H, fbits, f_count, out):
+    """Union silhouettes of hulls (N,S,V,2) with nverts (N,S) → out (N,3) = (|S|, |S∧¬F|, |F∧¬S|)."""
     N = hulls.shape[0]
     S = hulls.shape[1]
-    n_chunks = (N + CHUNK - 1) // CHUNK
-    for ch in prange(n_chunks):
-        xl, xr, sa, sb, cnt = new_scratch(H, S, hulls.shape[2])
-        for n in range(ch * CHUNK, min(N, (ch + 1) * CHUNK)):
-            r0 = H
-            r1 = 0
-            for s in range(S):
-                a, b = polygon_spans(hulls[n, s, :, 0], hulls[n, s, :, 1], nverts[n, s], W, H, xl, xr, sa, sb, cnt)
-                if a < b:
-                    r0 = min(r0, a)
-                    r1 = max(r1, b)
-            tot, sf = count_spans(sa, sb, cnt, r0, r1, prefix)
-            out[n, 0] = tot
-            out[n, 1] = tot - sf
-            out[n, 2] = f_count - sf
+    V = hulls.shape[2]
+    for n in prange(N):
+        hx = np.empty(S * V)
+        hy = np.empty(S * V)
+        yc = np.empty(V, dtype=np.int64)
+        bits = np.zeros((H, fbits.shape[1]), dtype=np.uint64)
+        x0, x1 = _load_item(hulls, nverts, n, hx, hy, V)
+        r0 = H
+        r1 = 0
+        for s in range(S):
+            a, b = polygon_bits(hx, hy, s * V, nverts[n, s], W, H, yc, bits)
+            if a < b:
+                r0 = min(r0, a)
+                r1 = max(r1, b)
+        w0, w1 = word_range(x0, x1, W)
+        tot, sf = count_bits(bits, fbits, r0, r1, w0, w1)
+        out[n, 0] = tot
+        out[n, 1] = tot - sf
+        out[n, 2] = f_count - sf
 
 
 @pjit
@@ -200,21 +222,34 @@ def raster_kernel(hulls, nverts, masks):
     """Union silhouettes of hulls (N,S,V,2) with nverts (N,S) into masks (N,H,W) uint8 (zeroed)."""
     N = hulls.shape[0]
     S = hulls.shape[1]
+    V = hulls.shape[2]
     H = masks.shape[1]
     W = masks.shape[2]
     for n in prange(N):
-        xl, xr, sa, sb, cnt = new_scratch(H, S, hulls.shape[2])
+        hx = np.empty(S * V)
+        hy = np.empty(S * V)
+        yc = np.empty(V, dtype=np.int64)
+        bits = np.zeros((H, (W + 63) // 64), dtype=np.uint64)
+        _load_item(hulls, nverts, n, hx, hy, V)
+        r0 = H
+        r1 = 0
         for s in range(S):
-            a, b = polygon_spans(hulls[n, s, :, 0], hulls[n, s, :, 1], nverts[n, s], W, H, xl, xr, sa, sb, cnt)
-            fill_spans(sa, sb, cnt, a, b, masks[n])
+            a, b = polygon_bits(hx, hy, s * V, nverts[n, s], W, H, yc, bits)
+            if a < b:
+                r0 = min(r0, a)
+                r1 = max(r1, b)
+        bits_to_mask(bits, r0, r1, masks[n])
 
 
-def foreground_prefix(fg) -> np.ndarray:
-    """Row prefix sums (..., H, W+1) int32 of a 0/1 foreground (..., H, W): p[..., y, x] = Σ_{x'<x} F[y, x']."""
-    f = np.asarray(fg)
-    out = np.zeros(f.shape[:-1] + (f.shape[-1] + 1,), dtype=np.int32)
-    np.cumsum(f != 0, axis=-1, dtype=np.int32, out=out[..., 1:])
-    return out
+def foreground_bits(fg) -> np.ndarray:
+    """Packed rows (..., H, ⌈W/64⌉) uint64 of a 0/1 foreground (..., H, W): bit x mod 64 of word x div 64."""
+    f = np.asarray(fg) != 0
+    W = f.shape[-1]
+    NW = (W + 63) // 64
+    pad = np.zeros(f.shape[:-1] + (NW * 64,), dtype=np.uint8)
+    pad[..., :W] = f
+    b = np.packbits(pad, axis=-1, bitorder="little")            # byte k holds pixels 8k … 8k+7
+    return np.ascontiguousarray(b.view("<u8").astype(np.uint64))
 
 
 def _as_hulls(hulls, nverts):
@@ -255,7 +290,6 @@ def silhouette_counts(hulls, nverts, fg) -> np.ndarray:
     f = np.asarray(fg)
     if f.ndim != 2:
         raise InputError(f"fg: expected a (H, W) foreground mask, got shape {f.shape}")
-    prefix = foreground_prefix(f)
     out = np.empty((h.shape[0], 3), dtype=np.int64)
-    counts_kernel(h, nv, f.shape[0], f.shape[1], prefix, int(prefix[:, -1].sum()), out)
+    counts_kernel(h, nv, f.shape[1], f.shape[0], foreground_bits(f), int((f != 0).sum()), out)
     return out

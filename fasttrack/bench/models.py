@@ -1,0 +1,102 @@
+"""Speed of the motion-model kernels: CD-M training (cases/s) and predictive sampling (ms/frame).
+
+Training: one CD-10 mini-batch step (statistics, gradients, update) at D = 40, H = 100, batch 100,
+orders N = 1 and 6, K = 1, 2, 10 — the fused Numba kernel, the NumPy/BLAS path and the plain
+per-window NumPy reference (:mod:`fasttrack.models.naive`, timed on one batch). Prediction: one
+frame of P = 1000 particles, G = 100 Gibbs alternations, K = 1 and 10 — the kernel in float64
+and float32 and the reference (timed on a few particles and scaled to P). Figures are medians of
+wall-clock time over ``--repeats``; ratios are to the reference measured in the same process.
+"""
+from __future__ import annotations
+
+import time
+
+import numba
+import numpy as np
+
+from ..models import kernels as kn, naive, train as tr
+from ..models.params import init_params
+from ..models.predict import predict_keys
+from ..models.settings import ModelSettings
+
+D, H = 40, 100
+
+
+def _median_time(fn, repeats: int) -> float:
+    fn()                                   # warm-up (compilation, caches)
+    ts = []
+    for _ in range(max(repeats, 1)):
+        t0 = time.perf_counter()
+        fn()
+        ts.append(time.perf_counter() - t0)
+    return float(np.median(ts))
+
+
+def _model(K, N, rng, scale=0.05):
+    p = init_params(K, D, H, N, rng, scale)
+    p.Dh[:] = 0.1 * rng.standard_normal(p.Dh.shape)
+    return p
+
+
+def _train_rates(K, N, repeats, n_cases, rng):
+    p = _model(K, N, rng)
+    v = p.zeros_like()
+    X = rng.standard_normal((n_cases, D))
+    Hh = rng.standard_normal((n_cases, N * D))
+    lab = np.full(n_cases, -1, dtype=np.int64)
+    out = {}
+    for kernel in ("fused", "blas"):
+        s = ModelSettings(components=K, order=N, kernel=kernel)
+
+        def epoch():
+            for b in range(0, n_cases, s.batch):
+                tr.train_step(p, v, X[b:b + s.batch], Hh[b:b + s.batch], lab[b:b + s.batch], rng, s, s.momentum)
+        out[kernel] = n_cases / _median_time(epoch, repeats)
+    s = ModelSettings(components=K, order=N)
+    B = 100 if K == 1 else 20
+
+    def reference():
+        keys = tr.draw_keys(rng, B)
+        uq, uh = kn.step_uniforms(keys, s.cd_steps + 1, H)
+        st = naive.cd_statistics(p, X[:B], Hh[:B], lab[:B], uq, uh, s.cd_steps, s.tau)
+        g = naive.gradients(p, X[:B], Hh[:B], *st)
+        naive.momentum_update(p, v, g, B, s.lr, s.lr_A, s.momentum, s.weight_decay)
+    out["naive"] = B / _median_time(reference, max(1, repeats // 2))
+    return out
+
+
+def _predict_times(K, repeats, P, G, rng):
+    p = _model(K, 1, rng, scale=0.1)
+    hist = rng.standard_normal((P, D))
+    keys = rng.integers(0, 2 ** 64, size=P, dtype=np.uint64)
+    out = {prec: _median_time(lambda: predict_keys(p, hist, G, 1.0, keys, prec), repeats)
+           for prec in ("float64", "float32")}
+    Pn = 4 if K == 10 else 10
+    uq, uh = kn.step_uniforms(keys[:Pn], G, H)
+    out["naive"] = _median_time(lambda: naive.predict(p, hist[:Pn], G, 1.0, uq, uh), 1) * P / Pn
+    return out
+
+
+def run(args) -> None:
+    repeats = int(getattr(args, "repeats", 5) or 5)
+    quick = bool(getattr(args, "quick", False))
+    rng = np.random.default_rng(0)
+    print(f"# threads {numba.get_num_threads()}, D={D}, H={H}; medians of {repeats} repeats (wall clock)")
+    print("\n## CD-10 training, batch 100: cases/s (ratio to the per-window NumPy reference)")
+    print(f"{'K':>3} {'N':>2} {'fused':>10} {'blas':>10} {'naive':>8} {'fused/naive':>12} {'blas/naive':>11}"
+          f" {'fused/blas':>11}")
+    n_cases = 500 if quick else 2000
+    for N in ((1,) if quick else (1, 6)):
+        for K in (1, 2, 10):
+            r = _train_rates(K, N, repeats, n_cases, rng)
+            print(f"{K:>3} {N:>2} {r['fused']:>10,.0f} {r['blas']:>10,.0f} {r['naive']:>8,.0f} "
+                  f"{r['fused'] / r['naive']:>12.0f} {r['blas'] / r['naive']:>11.0f} {r['fused'] / r['blas']:>11.2f}",
+                  flush=True)
+    P, G = (200, 20) if quick else (1000, 100)
+    print(f"\n## predictive sampling, P={P}, G={G}, N=1: ms/frame (ratio to the NumPy reference)")
+    print(f"{'K':>3} {'float64':>9} {'float32':>9} {'naive':>10} {'f64/naive':>10} {'f32/naive':>10} {'f64/f32':>8}")
+    for K in (1, 10):
+        t = _predict_times(K, repeats, P, G, rng)
+        print(f"{K:>3} {t['float64'] * 1e3:>9.1f} {t['float32'] * 1e3:>9.1f} {t['naive'] * 1e3:>10.0f} "
+              f"{t['naive'] / t['float64']:>10.0f} {t['naive'] / t['float32']:>10.0f} "
+              f"{t['float64'] / t['float32']:>8.2f}", flush=True)

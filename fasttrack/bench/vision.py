@@ -1,0 +1,98 @@
+"""Benchmark of the vision core: the likelihood of a particle cloud against one frame.
+
+Scene: the body of :func:`~fasttrack.body.body_from_lengths` in a bent-arm, bent-knee pose, seen by
+4 (or 1) 640×480 ``look_at`` cameras around a 3 × 4 m volume; synthetic observations
+(:func:`~fasttrack.vision.naive.make_synthetic_observation`) at half (320×240) and quarter
+(160×120) resolution. Particles: P = 1000 (``--quick``: 200) poses around the true one
+(root σ 40 mm, joints σ 0.1 rad), i.e. a tracker's particle cloud.
+
+Figures (medians over ``args.repeats`` repeats after a compiling warm-up; min in brackets):
+
+* FK + cones of P poses (:func:`~fasttrack.body.kinematics.pose_cones`), for context;
+* :func:`~fasttrack.vision.likelihood.log_likelihood` with the default settings (bidirectional
+  silhouette + chamfer edge, M = 8 samples per end ellipse) per frame, for 4 and 1 cameras;
+* the cv2 reference in the same run (:func:`~fasttrack.vision.naive.likelihood_reference` with
+  cv2.convexHull outlines and cv2.fillConvexPoly full-frame masks), timed on ``REF_PARTICLES``
+  particles and scaled linearly to P (it is linear in P); ratio = reference / kernel.
+"""
+from __future__ import annotations
+
+import time
+from dataclasses import replace
+
+import numba
+import numpy as np
+
+from .._jit import set_threads
+from ..body import DOF_INDEX, body_from_lengths, pose_cones, rest_pose
+from ..vision.camera import look_at
+from ..vision.likelihood import log_likelihood
+from ..vision.naive import likelihood_reference, make_synthetic_observation
+from ..vision.settings import LikelihoodSettings
+
+#: particles on which the (slow) cv2 reference is timed; its time is scaled to P
+REF_PARTICLES = 50
+
+
+def _times(fn, repeats: int) -> tuple[float, float]:
+    """(median, min) seconds of ``fn()`` over ``repeats`` calls after one warm-up call."""
+    fn()
+    ts = []
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        fn()
+        ts.append(time.perf_counter() - t0)
+    return float(np.median(ts)), float(np.min(ts))
+
+
+def scene():
+    """(body, true pose (40,), four 640×480 cameras around a 3 × 4 m volume)."""
+    body = body_from_lengths()
+    pose = rest_pose()
+    for k, v in (("l_shoulder_x", 0.5), ("r_shoulder_x", -0.4), ("l_knee_y", 0.6), ("l_hip_y", -0.3)):
+        pose[DOF_INDEX[k]] = v
+    cams = tuple(look_at(f"C{i + 1}", (x, y, 2000.0), (0.0, 0.0, 900.0))
+                 for i, (x, y) in enumerate([(3500, 2800), (-3500, 2800), (-3500, -2800), (3500, -2800)]))
+    return body, pose, cams
+
+
+def particle_cloud(rng: np.random.Generator, pose: np.ndarray, P: int) -> np.ndarray:
+    """P poses around ``pose``: root position σ 40 mm, every angle σ 0.1 rad."""
+    x = np.tile(pose, (P, 1))
+    x[:, :3] += rng.normal(0, 40.0, (P, 3))
+    x[:, 3:] += rng.normal(0, 0.1, (P, x.shape[1] - 3))
+    return x
+
+
+def run(args) -> None:
+    repeats = max(1, int(getattr(args, "repeats", 5) or 5))
+    quick = bool(getattr(args, "quick", False))
+    P = 200 if quick else 1000
+    set_threads(getattr(args, "threads", 0))
+    rng = np.random.default_rng(0)
+    body, pose, cams = scene()
+    poses = particle_cloud(rng, pose, P)
+    st = LikelihoodSettings()
+    print(f"threads {numba.get_num_threads()}, P = {P} particles, repeats {repeats}; "
+          f"terms: bidirectional {st.bidirectional}, edge {st.edge}, silhouette {st.silhouette}; "
+          f"M = {st.ellipse_samples}, K = {st.edge_samples}")
+    med, mn = _times(lambda: pose_cones(poses, body), repeats)
+    print(f"{'FK + cones':<34} {1e3 * med:9.2f} ms ({1e3 * mn:.2f})")
+    cones = pose_cones(poses, body)
+    Pr = min(REF_PARTICLES, P)
+    print(f"{'likelihood per frame':<34} {'kernel ms':>9}  {'(min)':>7} {'cv2 ref ms':>11} {'ratio':>7}")
+    rows = [(4, 0.5, st), (4, 0.25, st), (1, 0.5, st), (1, 0.25, st)]
+    if not quick:
+        rows += [(4, 0.5, replace(st, edge=0.0)), (4, 0.5, replace(st, bidirectional=0.0)),
+                 (4, 0.25, replace(st, ellipse_samples=6)), (4, 0.25, replace(st, ellipse_samples=12))]
+    for C, scale, s in rows:
+        obs = make_synthetic_observation(pose, body, cams[:C], scale)
+        H, W = obs.fg.shape[1:]
+        med, mn = _times(lambda: log_likelihood(cones, body.radii, None, obs, s), repeats)
+        valid = np.ones(Pr, dtype=bool)
+        ref, _ = _times(lambda: likelihood_reference(cones[:Pr], body.radii, valid, obs, s, rasterizer="cv2",
+                                                     outlines="cv2"), max(1, repeats // 3))
+        ref *= P / Pr
+        terms = "+".join(n for n, w in (("sil", s.silhouette), ("bi", s.bidirectional), ("edge", s.edge)) if w > 0)
+        label = f"{C} cam {W}x{H} {terms} M={s.ellipse_samples}"
+        print(f"{label:<34} {1e3 * med:9.2f}  {1e3 * mn:7.2f} {1e3 * ref:11.1f} {ref / med:7.0f}x")

@@ -1,0 +1,149 @@
+"""Predictive sampling: the fused kernel against the NumPy reference, thread invariance, statistics, roll-outs."""
+import numba
+import numpy as np
+import pytest
+from scipy.special import expit
+
+from fasttrack.errors import InputError
+from fasttrack.models import kernels as kn, naive
+from fasttrack.models.model import MotionModel
+from fasttrack.models.params import init_params
+from fasttrack.models.predict import generate, predict, predict_keys
+from fasttrack.models.settings import ModelSettings
+
+TWO = min(2, numba.config.NUMBA_NUM_THREADS)
+
+
+def random_model(K, D, H, N, seed=0, scale=0.6):
+    rng = np.random.default_rng(seed)
+    p = init_params(K, D, H, N, rng, scale=scale)
+    p.C[:] = rng.normal(size=p.C.shape)
+    p.Dh[:] = rng.normal(size=p.Dh.shape)
+    return p, rng
+
+
+@pytest.mark.parametrize("K,D,H,N", [(1, 3, 6, 1), (2, 2, 5, 2), (3, 4, 9, 1), (3, 3, 4, 2)])
+@pytest.mark.parametrize("tau", [1.0, 4.0])
+def test_predict_matches_reference(K, D, H, N, tau):
+    p, rng = random_model(K, D, H, N)
+    P, G = 37, 15
+    hist = rng.normal(size=(P, N * D))
+    keys = rng.integers(0, 2 ** 64, size=P, dtype=np.uint64)
+    uq, uh = kn.step_uniforms(keys, G, H)
+    x_ref, k_ref = naive.predict(p, hist, G, tau, uq, uh)
+    x, k = predict_keys(p, hist, G, tau, keys)
+    assert np.array_equal(k, k_ref)
+    np.testing.assert_allclose(x, x_ref, rtol=1e-12, atol=1e-12)
+    if K > 1:
+        assert len(set(k.tolist())) > 1
+
+
+def test_float32_kernel_agrees_with_reference():
+    """Single precision: the same decisions except where a uniform falls within ~1e-6 of its probability."""
+    p, rng = random_model(3, 4, 10, 2, seed=12)
+    P, G = 400, 10
+    hist = rng.normal(size=(P, 8))
+    keys = rng.integers(0, 2 ** 64, size=P, dtype=np.uint64)
+    uq, uh = kn.step_uniforms(keys, G, 10)
+    x_ref, k_ref = naive.predict(p, hist, G, 1.0, uq, uh)
+    x, k = predict_keys(p, hist, G, 1.0, keys, "float32")
+    same = (k == k_ref) & np.all(np.abs(x - x_ref) < 1e-4, axis=1)
+    assert same.mean() > 0.97, same.mean()
+    assert x.dtype == np.float64
+
+
+@pytest.mark.parametrize("precision", ["float64", "float32"])
+def test_predict_does_not_depend_on_thread_count(precision):
+    p, rng = random_model(3, 5, 12, 2, seed=3)
+    hist = rng.normal(size=(101, 10))
+    before = numba.get_num_threads()
+    try:
+        outs = []
+        for t in (1, TWO):
+            numba.set_num_threads(t)
+            outs.append(predict(p, hist, 20, 1.0, np.random.default_rng(4), precision))
+    finally:
+        numba.set_num_threads(before)
+    assert np.array_equal(outs[0][0], outs[1][0]) and np.array_equal(outs[0][1], outs[1][1])
+
+
+def test_one_step_hidden_draw_has_the_exact_mean():
+    """K = 1, G = 1: x = ĉ + W z with z ~ Bernoulli(σ(x_{t-1} W + d̂)), so E[x] = ĉ + W σ(a) exactly."""
+    p, rng = random_model(1, 3, 8, 1, seed=5, scale=0.8)
+    h = rng.normal(size=(1, 3))
+    P = 40000
+    x, k = predict(p, np.repeat(h, P, 0), 1, 1.0, np.random.default_rng(6), "float32")
+    chat, dhat = p.history_terms(h)
+    prob = expit(h[0] @ p.W[0] + dhat[0, 0])
+    mean = chat[0, 0] + p.W[0] @ prob
+    se = np.sqrt((p.W[0] ** 2) @ (prob * (1 - prob)) / P)
+    assert np.all(np.abs(x.mean(0) - mean) < 4 * se), (x.mean(0) - mean) / se
+    assert np.all(k == 0)
+
+
+@pytest.mark.parametrize("tau", [1.0, 3.0])
+def test_component_chain_has_its_stationary_law(tau):
+    """W = 0: x = ĉ_k after each step, so q follows a K-state Markov chain T[k, l] = p(q=l | x=ĉ_k) at τ."""
+    p, rng = random_model(3, 2, 4, 1, seed=8)
+    p.W[:] = 0.0
+    p.C[:] = rng.normal(size=p.C.shape) * 0.8
+    h = rng.normal(size=(1, 2))
+    chat, dhat = p.history_terms(h)
+    from scipy.special import logsumexp
+    sp = np.logaddexp(0, dhat[0]).sum(axis=1)                      # Σ_j softplus(d̂_kj), x-independent as W = 0
+    T = np.empty((3, 3))
+    for k in range(3):
+        F = 0.5 * np.sum((chat[0, k] - chat[0]) ** 2, axis=1) - sp
+        T[k] = np.exp(-F / tau - logsumexp(-F / tau))
+    w, v = np.linalg.eig(T.T)
+    pi = np.real(v[:, np.argmin(np.abs(w - 1))])
+    pi /= pi.sum()
+    P = 30000
+    for precision, atol in (("float64", 1e-12), ("float32", 1e-5)):
+        x, k = predict(p, np.repeat(h, P, 0), 30, tau, np.random.default_rng(9), precision)
+        freq = np.bincount(k, minlength=3) / P
+        assert np.all(np.abs(freq - pi) < 4 * np.sqrt(pi * (1 - pi) / P) + 1e-3), (precision, freq, pi)
+        np.testing.assert_allclose(x, chat[0, k], atol=atol)
+
+
+def test_generate_is_a_rollout_of_predict():
+    p, rng = random_model(2, 3, 5, 2, seed=10)
+    seed = rng.normal(size=6)
+    x, k = generate(p, seed, 4, 7, 1.0, np.random.default_rng(3))
+    assert x.shape == (4, 3) and k.shape == (4,)
+    r = np.random.default_rng(3)
+    h = seed[None].copy()
+    for t in range(4):
+        xt, kt = predict(p, h, 7, 1.0, r)
+        np.testing.assert_array_equal(xt[0], x[t])
+        assert kt[0] == k[t]
+        h = np.concatenate([xt, h[:, :3]], axis=1)
+    xs, ks = generate(p, np.stack([seed, seed]), 4, 7, 1.0, np.random.default_rng(3))
+    assert xs.shape == (2, 4, 3) and ks.shape == (2, 4)
+
+
+def test_model_predict_uses_settings_defaults():
+    p, rng = random_model(2, 3, 4, 1, seed=2)
+    m = MotionModel(p, settings=ModelSettings(components=2, hidden=4, gibbs_steps=6, tau_test=2.0))
+    hist = rng.normal(size=(5, 3))
+    a = m.predict(hist, rng=np.random.default_rng(1))
+    b = predict(p, hist, 6, 2.0, np.random.default_rng(1), "float32")     # settings.precision default
+    assert np.array_equal(a[0], b[0]) and np.array_equal(a[1], b[1])
+    c = MotionModel(p, settings=ModelSettings(components=2, hidden=4, gibbs_steps=6, tau_test=2.0,
+                                              precision="float64")).predict(hist, rng=np.random.default_rng(1))
+    d = predict(p, hist, 6, 2.0, np.random.default_rng(1))
+    assert np.array_equal(c[0], d[0]) and np.array_equal(c[1], d[1])
+
+
+def test_predict_input_errors():
+    p, rng = random_model(1, 3, 4, 2)
+    with pytest.raises(InputError, match="history must have shape"):
+        predict(p, rng.normal(size=(4, 3)), 5, 1.0, rng)
+    bad = rng.normal(size=(4, 6))
+    bad[2, 1] = np.inf
+    with pytest.raises(InputError, match="NaN or inf"):
+        predict(p, bad, 5, 1.0, rng)
+    with pytest.raises(InputError, match="G"):
+        predict(p, rng.normal(size=(4, 6)), 0, 1.0, rng)
+    x, k = predict(p, np.zeros((0, 6)), 5, 1.0, rng)
+    assert x.shape == (0, 3) and k.shape == (0,)
