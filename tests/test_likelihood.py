@@ -134,3 +134,7 @@ def test_observation_and_input_errors(obs):
         log_likelihood(cones, BODY.radii, np.ones(3, bool), obs, SETTINGS)
     with pytest.raises(InputError, match="radii"):
         log_likelihood(cones, BODY.radii[:3], None, obs, SETTINGS)
+    bad = np.concatenate([cones, cones])
+    bad[1, 4, 0, 2] = np.nan                                 # a NaN pose not flagged invalid
+    logp = log_likelihood(bad, BODY.radii, None, obs, SETTINGS)
+    assert np.isfinite(logp[0]) and logp[1] == -np.inf

@@ -65,6 +65,9 @@ def test_exact_small_cases():
     box = np.array([[0.5, 0.5], [4.5, 0.5], [4.5, 2.5], [0.5, 2.5]])
     m = rasterize(*polygons_to_hulls([box]), W, H)[0]
     assert m.sum() == 8 and m[1:3, 1:5].all()
+    # orientation does not matter
+    m2 = rasterize(*polygons_to_hulls([box[::-1]]), W, H)[0]
+    np.testing.assert_array_equal(m2, m)
     # degenerate polygons draw nothing
     seg = np.array([[1.0, 1.0], [5.0, 5.0], [3.0, 3.0]])
     assert rasterize(*polygons_to_hulls([seg]), W, H).sum() == 0
@@ -148,6 +151,10 @@ def test_raster_input_errors():
         rasterize(np.zeros((2, 3, 2)), np.zeros(3, dtype=np.int64), W, H)
     with pytest.raises(InputError, match="fg"):
         silhouette_counts(*polygons_to_hulls([np.eye(2)]), np.zeros(5))
+    with pytest.raises(InputError, match="finite"):
+        rasterize(*polygons_to_hulls([np.array([[0.0, 0.0], [5.0, np.nan], [0.0, 5.0]])]), W, H)
+    huge = np.array([[-1e300, -1e300], [1e300, -1e300], [1e300, 1e300], [-1e300, 1e300]])
+    assert rasterize(*polygons_to_hulls([huge]), W, H).all()     # clamped, covers the image
 
 
 # ----------------------------------------------------------------------------------------------

@@ -6,7 +6,8 @@ Scene: the body of :func:`~fasttrack.body.body_from_lengths` in a bent-arm, bent
 (160×120) resolution. Particles: P = 1000 (``--quick``: 200) poses around the true one
 (root σ 40 mm, joints σ 0.1 rad), i.e. a tracker's particle cloud.
 
-Figures (medians over ``args.repeats`` repeats after a compiling warm-up; min in brackets):
+Figures (medians over ``args.repeats`` repeats after a compiling warm-up, min in brackets, and the
+min CPU time on one thread, which other processes on the machine disturb much less):
 
 * FK + cones of P poses (:func:`~fasttrack.body.kinematics.pose_cones`), for context;
 * :func:`~fasttrack.vision.likelihood.log_likelihood` with the default settings (bidirectional
@@ -17,6 +18,7 @@ Figures (medians over ``args.repeats`` repeats after a compiling warm-up; min in
 """
 from __future__ import annotations
 
+import os
 import time
 from dataclasses import replace
 
@@ -34,15 +36,25 @@ from ..vision.settings import LikelihoodSettings
 REF_PARTICLES = 50
 
 
-def _times(fn, repeats: int) -> tuple[float, float]:
+def _times(fn, repeats: int, clock=time.perf_counter) -> tuple[float, float]:
     """(median, min) seconds of ``fn()`` over ``repeats`` calls after one warm-up call."""
     fn()
     ts = []
     for _ in range(repeats):
-        t0 = time.perf_counter()
+        t0 = clock()
         fn()
-        ts.append(time.perf_counter() - t0)
+        ts.append(clock() - t0)
     return float(np.median(ts)), float(np.min(ts))
+
+
+def _cpu_one_thread(fn, repeats: int) -> float:
+    """Min CPU seconds of ``fn()`` on one Numba thread (thread_time: robust to other load)."""
+    before = numba.get_num_threads()
+    numba.set_num_threads(1)
+    try:
+        return _times(fn, repeats, clock=time.thread_time)[1]
+    finally:
+        numba.set_num_threads(before)
 
 
 def scene():
@@ -73,6 +85,8 @@ def run(args) -> None:
     body, pose, cams = scene()
     poses = particle_cloud(rng, pose, P)
     st = LikelihoodSettings()
+    load = ", ".join(f"{x:.1f}" for x in os.getloadavg())
+    print(f"load average {load} on {os.cpu_count()} cores (other processes slow the parallel figures)")
     print(f"threads {numba.get_num_threads()}, P = {P} particles, repeats {repeats}; "
           f"terms: bidirectional {st.bidirectional}, edge {st.edge}, silhouette {st.silhouette}; "
           f"M = {st.ellipse_samples}, K = {st.edge_samples}")
@@ -80,7 +94,8 @@ def run(args) -> None:
     print(f"{'FK + cones':<34} {1e3 * med:9.2f} ms ({1e3 * mn:.2f})")
     cones = pose_cones(poses, body)
     Pr = min(REF_PARTICLES, P)
-    print(f"{'likelihood per frame':<34} {'kernel ms':>9}  {'(min)':>7} {'cv2 ref ms':>11} {'ratio':>7}")
+    print(f"{'likelihood per frame':<34} {'kernel ms':>9}  {'(min)':>7} {'1-thr CPU':>9} {'cv2 ref ms':>11} "
+          f"{'ratio':>7}")
     rows = [(4, 0.5, st), (4, 0.25, st), (1, 0.5, st), (1, 0.25, st)]
     if not quick:
         rows += [(4, 0.5, replace(st, edge=0.0)), (4, 0.5, replace(st, bidirectional=0.0)),
@@ -89,10 +104,11 @@ def run(args) -> None:
         obs = make_synthetic_observation(pose, body, cams[:C], scale)
         H, W = obs.fg.shape[1:]
         med, mn = _times(lambda: log_likelihood(cones, body.radii, None, obs, s), repeats)
+        cpu1 = _cpu_one_thread(lambda: log_likelihood(cones, body.radii, None, obs, s), repeats)
         valid = np.ones(Pr, dtype=bool)
         ref, _ = _times(lambda: likelihood_reference(cones[:Pr], body.radii, valid, obs, s, rasterizer="cv2",
                                                      outlines="cv2"), max(1, repeats // 3))
         ref *= P / Pr
         terms = "+".join(n for n, w in (("sil", s.silhouette), ("bi", s.bidirectional), ("edge", s.edge)) if w > 0)
         label = f"{C} cam {W}x{H} {terms} M={s.ellipse_samples}"
-        print(f"{label:<34} {1e3 * med:9.2f}  {1e3 * mn:7.2f} {1e3 * ref:11.1f} {ref / med:7.0f}x")
+        print(f"{label:<34} {1e3 * med:9.2f}  {1e3 * mn:7.2f} {1e3 * cpu1:9.2f} {1e3 * ref:11.1f} {ref / med:7.0f}x")

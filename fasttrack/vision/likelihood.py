@@ -12,15 +12,17 @@ observed foreground, both at the observation resolution; dt = the observed edge 
 
     log p(y | x) = −(1/σ²) Σ_c [ w_sil E_sil + w_bi E_bi + w_edge E_edge ]
 
-An invalid pose (``valid`` False) gets −inf. A particle with a cone not in front of camera c
-(a sample at z_c ≤ NEAR_PLANE_MM) gets E = 1 for every term in that camera.
+An invalid pose (``valid`` False, or non-finite cones) gets −inf. A particle with a cone not in
+front of camera c (a sample at z_c ≤ NEAR_PLANE_MM) gets E = 1 for every term in that camera.
 
 One kernel call (:func:`likelihood_kernel`) scores all particles over all cameras, parallel over
 chunks of particles, each chunk owning its scratch (hull buffers, scanline rows, a row bitmap):
 per camera it builds the 15 outlines and their bounding box, then (if the box meets the
 foreground's bounding box; otherwise |S∧F| = 0) scan-fills them into the bitmap and counts |S|
 and |S∧F| by popcount against the packed foreground rows (:mod:`fasttrack.vision.raster`), and
-sums the chamfer cost over the long sides. Results do not depend on the thread count.
+sums the chamfer cost over the long sides. Results do not depend on the thread count (chunks are
+scheduled dynamically, SCHEDULE_CHUNKS at a time, so that a thread slowed by other load does not
+hold up the frame).
 
 :class:`FrameObservation` caches, per frame, what the kernel reads: packed cameras, packed
 foreground rows, |F| and the foreground's bounding box per camera, and the chamfer cost table
@@ -32,16 +34,17 @@ import math
 from dataclasses import dataclass, field
 from typing import NamedTuple
 
+import numba
 import numpy as np
 from numba import prange
 
 from .._jit import pjit
 from ..errors import InputError
 from .camera import Camera
-from .outline import check_cones, cone_hull, ellipse_table, long_sides
-from .project import pack_cameras
+from .outline import check_cones, ellipse_table, long_sides, project_cone, two_polygon_hull
+from .project import DISTORTED, pack_cameras
 from .raster import count_bits, foreground_bits, polygon_bits, word_range
-from .settings import CHUNK, LikelihoodSettings
+from .settings import CHUNK, SCHEDULE_CHUNKS, LikelihoodSettings
 
 
 class PreparedObservation(NamedTuple):
@@ -58,7 +61,8 @@ class FrameObservation:
     """One frame, all cameras, at one scale.
 
     fg (C, Hs, Ws) uint8, 1 = foreground; edge_dt (C, Hs, Ws) float32, distance in pixels (at this
-    scale) to the nearest edge, truncated; cameras already scaled to (Ws, Hs).
+    scale) to the nearest edge, truncated; cameras already scaled to (Ws, Hs). Treat it as
+    immutable once made: :meth:`prepared` caches what the kernel reads.
     """
     fg: np.ndarray
     edge_dt: np.ndarray
@@ -155,6 +159,7 @@ def likelihood_kernel(cones, radii, valid, cams, fbits, f_count, f_box, cost, co
             total = 0.0
             for c in range(C):
                 cam = cams[c]
+                distorted = cam[DISTORTED] != 0.0
                 behind = False
                 bx0 = np.inf
                 bx1 = -np.inf
@@ -162,10 +167,10 @@ def likelihood_kernel(cones, radii, valid, cams, fbits, f_count, f_box, cost, co
                 by1 = -np.inf
                 for s in range(S):
                     base = s * V
-                    n = cone_hull(cp, s, radii, cam, cosp, sinp, px, py, order, hx, hy, hidx, base)
-                    if n < 0:
+                    if project_cone(cp, s, radii, cam, cosp, sinp, px, py) < 0:
                         behind = True
                         break
+                    n = two_polygon_hull(px, py, M, order, hx, hy, hidx, base, distorted)
                     nv[s] = n
                     for i in range(base, base + n):
                         bx0 = min(bx0, hx[i])
@@ -233,13 +238,20 @@ def _run(cones, radii, valid, obs: FrameObservation, settings: LikelihoodSetting
         v = np.ascontiguousarray(np.asarray(valid, dtype=np.bool_))
         if v.shape != (P,):
             raise InputError(f"valid: expected shape ({P},), got {v.shape}")
+    # a particle with non-finite cones (a NaN pose that was not flagged) is invalid, never scored
+    v = v & np.isfinite(c).all(axis=(1, 2, 3))
     prep = obs.prepared(settings.d_max)
     cosp, sinp = ellipse_table(settings.ellipse_samples)
     energies = np.empty((P, len(obs.cameras), 3))
     logp = np.empty(P)
-    likelihood_kernel(c, r, v, prep.cams, prep.fbits, prep.f_count, prep.f_box, prep.cost, cosp, sinp,
-                      int(settings.edge_samples), np.array(settings.weights, dtype=np.float64),
-                      1.0 / float(settings.sigma) ** 2, bool(need_sil), bool(need_edge), energies, logp)
+    # dynamic scheduling in small chunks: a thread delayed by other load does not hold up the frame
+    prev = numba.set_parallel_chunksize(SCHEDULE_CHUNKS)
+    try:
+        likelihood_kernel(c, r, v, prep.cams, prep.fbits, prep.f_count, prep.f_box, prep.cost, cosp, sinp,
+                          int(settings.edge_samples), np.array(settings.weights, dtype=np.float64),
+                          1.0 / float(settings.sigma) ** 2, bool(need_sil), bool(need_edge), energies, logp)
+    finally:
+        numba.set_parallel_chunksize(prev)
     return logp, energies
 
 

@@ -19,7 +19,9 @@ of the other (the "bridges"); the two longest are kept for chamfer edge sampling
 ``q0 + t (q1 − q0)``, ``t = (k + ½)/K``, k = 0 … K−1.
 
 * :func:`convex_hull`, :func:`two_polygon_hull` — serial njit hull workers.
-* :func:`cone_hull` — serial njit worker: one cone, one packed camera → hull vertices, end labels.
+* :func:`project_cone` — serial njit worker: the 2M projected samples of one cone.
+* :func:`cone_hull` — serial njit worker: one cone, one packed camera → hull vertices, end labels
+  (the likelihood kernel calls project_cone and two_polygon_hull itself).
 * :func:`long_sides` — serial njit worker: the two longest bridges of a hull.
 * :func:`outline_kernel` — parallel driver over particles for one camera.
 * :func:`cone_outlines` — public: validates and returns an :class:`Outlines`.
@@ -35,7 +37,8 @@ from numba import prange
 from .._jit import njit, pjit
 from ..errors import InputError
 from .camera import Camera
-from .project import DISTORTED, camera_point, camera_vector, image_point, pack_camera
+from .project import (ALPHA, CX, CY, DISTORTED, FX, FY, K1, K2, K3, P1, P2, camera_point, camera_vector, distort,
+                      pack_camera)
 from .settings import COORD_LIMIT, HULL_TOL, NEAR_PLANE_MM
 
 
@@ -196,7 +199,7 @@ def _supports_all(px, py, n, x0, y0, x1, y1):
     return True
 
 
-@njit
+@njit(inline="always")
 def two_polygon_hull(px, py, M, order, hx, hy, hidx, base, check):
     """Convex hull of two convex M-gons (px, py)[0:M] and [M:2M] (each in cyclic order, either sense).
 
@@ -306,15 +309,27 @@ def two_polygon_hull(px, py, M, order, hx, hy, hidx, base, check):
 
 
 @njit
-def cone_hull(cones_p, s, radii, cam, cosp, sinp, px, py, order, hx, hy, hidx, base):
-    """Outline of cone ``cones_p[s]`` (4,3) with semi-axes ``radii[s]`` in packed camera ``cam``.
+def project_cone(cones_p, s, radii, cam, cosp, sinp, px, py):
+    """Project the 2M end-ellipse samples of cone ``cones_p[s]`` (4,3), semi-axes ``radii[s]``,
+    through packed camera ``cam`` into px, py (end 0 first).
 
-    Writes the 2M projected samples to px, py (end 0 first) and the hull to hx, hy from ``base``
-    with source indices hidx (index ≥ M ⇔ distal end). Returns the vertex count, or −1 if a sample
-    is not in front of the camera. (Whole arrays and indices are passed, not per-cone views:
-    creating views in the innermost loop costs reference counting.)
+    Returns 2M, or −1 if a sample is not in front of the camera. (Whole arrays and indices are
+    passed, not per-cone views: creating views in the innermost loop costs reference counting.)
     """
     M = cosp.shape[0]
+    # camera parameters as scalars (loads hoisted out of the sample loops: the stores to px, py
+    # could otherwise alias them)
+    fx = cam[FX]
+    fy = cam[FY]
+    ccx = cam[CX]
+    ccy = cam[CY]
+    alpha = cam[ALPHA]
+    distorted = cam[DISTORTED] != 0.0
+    k1 = cam[K1]
+    k2 = cam[K2]
+    p1 = cam[P1]
+    p2 = cam[P2]
+    k3 = cam[K3]
     # camera coordinates of the axes R u, R v and of the centres R p + T
     ux, uy, uz = camera_vector(cam, cones_p[s, 2, 0], cones_p[s, 2, 1], cones_p[s, 2, 2])
     vx, vy, vz = camera_vector(cam, cones_p[s, 3, 0], cones_p[s, 3, 1], cones_p[s, 3, 2])
@@ -329,20 +344,38 @@ def cone_hull(cones_p, s, radii, cam, cosp, sinp, px, py, order, hx, hy, hidx, b
         bvy = b * vy
         bvz = b * vz
         zmin = np.inf
-        for k in range(M):                  # no early exit: the loop vectorises
+        i0 = e * M
+        for k in range(M):                  # no early exit in the sample loop
             c = cosp[k]
             sn = sinp[k]
             xc = cx + c * aux + sn * bvx
             yc = cy + c * auy + sn * bvy
             zc = cz + c * auz + sn * bvz
             zmin = min(zmin, zc)
-            u, v = image_point(cam, xc, yc, zc)
-            i = e * M + k
-            px[i] = min(max(u, -COORD_LIMIT), COORD_LIMIT)
-            py[i] = min(max(v, -COORD_LIMIT), COORD_LIMIT)
+            iz = 1.0 / zc
+            x = xc * iz
+            y = yc * iz
+            if distorted:
+                x, y = distort(x, y, k1, k2, p1, p2, k3)
+            u = fx * (x + alpha * y) + ccx                  # as project.image_point
+            v = fy * y + ccy
+            px[i0 + k] = min(max(u, -COORD_LIMIT), COORD_LIMIT)
+            py[i0 + k] = min(max(v, -COORD_LIMIT), COORD_LIMIT)
         if not (zmin > NEAR_PLANE_MM):
             return -1
-    return two_polygon_hull(px, py, M, order, hx, hy, hidx, base, cam[DISTORTED] != 0.0)
+    return 2 * M
+
+
+@njit
+def cone_hull(cones_p, s, radii, cam, cosp, sinp, px, py, order, hx, hy, hidx, base):
+    """Outline of cone ``cones_p[s]`` in packed camera ``cam``: :func:`project_cone`, then
+    :func:`two_polygon_hull` into hx, hy, hidx from ``base`` (hidx ≥ M ⇔ distal end).
+
+    Returns the vertex count, or −1 if a sample is not in front of the camera.
+    """
+    if project_cone(cones_p, s, radii, cam, cosp, sinp, px, py) < 0:
+        return -1
+    return two_polygon_hull(px, py, cosp.shape[0], order, hx, hy, hidx, base, cam[DISTORTED] != 0.0)
 
 
 @njit

@@ -10,7 +10,7 @@ Notation as in :mod:`fasttrack.vision.camera`::
 Kernels take a camera as a packed float64 vector ``cam`` of length :data:`N_CAM` (layout below,
 built by :func:`pack_camera` / :func:`pack_cameras`), so that C cameras are one (C, N_CAM) array.
 
-* :func:`project_point` — serial njit worker for one point (returns u, v, z_c).
+* :func:`distort`, :func:`image_point`, :func:`project_point` — serial njit workers (one point).
 * :func:`project_kernel` — parallel driver over a point batch.
 * :func:`project_points` — public: validates, returns pixels (..., 2) and depths (...).
 """
@@ -70,21 +70,25 @@ def camera_vector(cam, X, Y, Z):
 
 
 @njit
+def distort(x, y, k1, k2, p1, p2, k3):
+    """Bouguet / OpenCV distortion of normalised coordinates (x, y) → (x_d, y_d) (module docstring)."""
+    r2 = x * x + y * y
+    radial = 1.0 + r2 * (k1 + r2 * (k2 + r2 * k3))
+    xd = x * radial + 2.0 * p1 * x * y + p2 * (r2 + 2.0 * x * x)
+    yd = y * radial + p1 * (r2 + 2.0 * y * y) + 2.0 * p2 * x * y
+    return xd, yd
+
+
+@njit
 def image_point(cam, xc, yc, zc):
     """Camera coordinates → pixel (u, v) (normalise, distort, apply K with skew); needs z_c ≠ 0."""
     iz = 1.0 / zc
     x = xc * iz
     y = yc * iz
     if cam[DISTORTED] != 0.0:
-        r2 = x * x + y * y
-        radial = 1.0 + r2 * (cam[K1] + r2 * (cam[K2] + r2 * cam[K3]))
-        xd = x * radial + 2.0 * cam[P1] * x * y + cam[P2] * (r2 + 2.0 * x * x)
-        yd = y * radial + cam[P1] * (r2 + 2.0 * y * y) + 2.0 * cam[P2] * x * y
-    else:
-        xd = x
-        yd = y
-    u = cam[FX] * (xd + cam[ALPHA] * yd) + cam[CX]
-    v = cam[FY] * yd + cam[CY]
+        x, y = distort(x, y, cam[K1], cam[K2], cam[P1], cam[P2], cam[K3])
+    u = cam[FX] * (x + cam[ALPHA] * y) + cam[CX]
+    v = cam[FY] * y + cam[CY]
     return u, v
 
 

@@ -38,6 +38,7 @@ from numba.extending import intrinsic
 
 from .._jit import njit, pjit
 from ..errors import InputError
+from .settings import COORD_LIMIT
 
 #: all 64 bits set
 ALL_ONES = np.uint64(0xFFFFFFFFFFFFFFFF)
@@ -261,6 +262,15 @@ def _as_hulls(hulls, nverts):
         raise InputError(f"hulls: expected (N, S, V, 2) with nverts (N, S), got {h.shape} and {nv.shape}")
     if np.any(nv > h.shape[2]):
         raise InputError("nverts: a vertex count exceeds the hull buffer")
+    used = np.arange(h.shape[2])[None, None, :] < nv[:, :, None]
+    if not np.isfinite(h[used]).all():
+        raise InputError("hulls: polygon vertices must be finite numbers")
+    h = np.clip(h, -COORD_LIMIT, COORD_LIMIT)        # far-off vertices: keep the integer row maths in range
+    # clockwise polygons are reversed (the kernels expect counter-clockwise, positive shoelace area)
+    for n, s in zip(*np.nonzero(nv >= 3)):
+        q = h[n, s, :nv[n, s]]
+        if np.sum(q[:, 0] * np.roll(q[:, 1], -1) - np.roll(q[:, 0], -1) * q[:, 1]) < 0:
+            h[n, s, :nv[n, s]] = q[::-1].copy()
     return np.ascontiguousarray(h), np.ascontiguousarray(nv)
 
 
@@ -277,7 +287,11 @@ def polygons_to_hulls(polygons) -> tuple[np.ndarray, np.ndarray]:
 
 
 def rasterize(hulls, nverts, width: int, height: int) -> np.ndarray:
-    """Masks (N, H, W) uint8 of the union of each item's convex polygons (pixel rule: module docstring)."""
+    """Masks (N, H, W) uint8 of the union of each item's convex polygons (pixel rule: module docstring).
+
+    hulls (N, S, V, 2) with vertex counts nverts (N, S) (or one item (S, V, 2), (S,)); either
+    orientation; vertices are clamped to ±COORD_LIMIT.
+    """
     h, nv = _as_hulls(hulls, nverts)
     masks = np.zeros((h.shape[0], int(height), int(width)), dtype=np.uint8)
     raster_kernel(h, nv, masks)

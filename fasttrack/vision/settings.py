@@ -92,3 +92,5 @@ COORD_LIMIT = 1.0e6
 HULL_TOL = 1.0e-7
 #: particles per scratch chunk of the parallel likelihood driver (results do not depend on it)
 CHUNK = 8
+#: prange iterations (chunks of CHUNK particles) handed to a thread at a time (dynamic scheduling)
+SCHEDULE_CHUNKS = 2
