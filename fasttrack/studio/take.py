@@ -16,7 +16,9 @@ Every file is written to a temporary name and renamed into place
 source skeleton's joints, ``poses`` (F, 40) retargeted, ``fps``, the ``body`` group
 (BodyShape arrays), ``joint_positions`` (F, J, 3) with ``joint_names``, and attributes
 ``source``, ``seed``, ``frame_start`` (first rendered frame of the resampled take),
-``residual_mm``; optionally ``masks/<cam>`` (F, H, W) uint8 true actor masks
+``residual_mm``, ``synthetic`` (a join of several takes, :mod:`fasttrack.motion.join`) with
+``segment_labels`` (S,) and ``segment_bounds`` (S, 2) take frames [start, stop) for a join;
+optionally ``masks/<cam>`` (F, H, W) uint8 true actor masks
 (``studio.save_masks``; evaluation only — a tracker never reads them).
 """
 from __future__ import annotations
@@ -65,6 +67,8 @@ class Truth:
     world_offset: np.ndarray = field(default_factory=lambda: np.zeros(3))
     residual_mm: float = float("nan")
     label: str = ""
+    segments: tuple = ()                       # ((label, start, stop), ...) take frames; () = one segment
+    synthetic: bool = False                    # a join of several takes (fasttrack.motion.join)
 
     @property
     def n_frames(self) -> int:
@@ -102,6 +106,18 @@ class StudioTake:
     @property
     def body(self) -> BodyShape | None:
         return self.truth.body
+
+    @property
+    def segments(self) -> tuple[tuple[str, int, int], ...]:
+        """Activity segments ((label, start, stop), ...) in take frames; a plain take is one segment."""
+        if self.truth.segments:
+            return tuple((str(l), int(a), int(b)) for l, a, b in self.truth.segments)
+        return ((self.truth.label, 0, self.n_frames),)
+
+    @property
+    def synthetic(self) -> bool:
+        """True for a joined (synthetic transition) sequence."""
+        return bool(self.truth.synthetic)
 
     def _index(self, cam: str | int) -> int:
         if isinstance(cam, (int, np.integer)):
@@ -222,6 +238,10 @@ def write_truth(path, truth: Truth, masks: dict | None = None) -> None:
             h.attrs["frame_start"] = int(truth.frame_start)
             h.attrs["residual_mm"] = float(truth.residual_mm)
             h.attrs["label"] = truth.label
+            h.attrs["synthetic"] = bool(truth.synthetic)
+            if truth.segments:
+                h["segment_labels"] = np.array([str(l) for l, _, _ in truth.segments], dtype=h5py.string_dtype())
+                h["segment_bounds"] = np.array([(int(a), int(b)) for _, a, b in truth.segments], dtype=np.int64)
             h["fps"] = float(truth.fps)
             h["markers"] = np.asarray(truth.markers, dtype=np.float64)
             h["marker_names"] = np.array(MARKERS, dtype=h5py.string_dtype())
@@ -254,12 +274,17 @@ def read_truth(path) -> Truth:
                 body = BodyShape(**{k: g[k][...] for k in BODY_FIELDS}, height=float(g.attrs["height"]))
             names = tuple(s.decode() if isinstance(s, bytes) else str(s) for s in h["joint_names"][...]) \
                 if "joint_names" in h else ()
+            segments = ()
+            if "segment_labels" in h:
+                labs = [s.decode() if isinstance(s, bytes) else str(s) for s in h["segment_labels"][...]]
+                segments = tuple((l, int(a), int(b)) for l, (a, b) in zip(labs, h["segment_bounds"][...]))
             return Truth(name=str(a["name"]), fps=float(a["fps"]), markers=h["markers"][...],
                          poses=h["poses"][...] if "poses" in h else None, body=body, joint_names=names,
                          joint_positions=h["joint_positions"][...] if "joint_positions" in h else None,
                          source=str(a.get("source", "")), seed=int(a.get("seed", 0)),
                          frame_start=int(a.get("frame_start", 0)), world_offset=h["world_offset"][...],
-                         residual_mm=float(a.get("residual_mm", np.nan)), label=str(a.get("label", "")))
+                         residual_mm=float(a.get("residual_mm", np.nan)), label=str(a.get("label", "")),
+                         segments=segments, synthetic=bool(a.get("synthetic", False)))
     except (OSError, KeyError) as e:
         raise InputError(f"{path}: not a studio truth file ({e}); render the take again")
 
@@ -322,6 +347,8 @@ def write_take(out, rig: Rig, settings, solids: Solids, truth: Truth, progress=N
     write_truth(out / TRUTH_FILE, truth, masks)
     info = {"format": FORMAT, "frames": F, "source": str(truth.source), "label": truth.label,
             "frame_start": int(truth.frame_start), "seed": int(settings.seed), "codec": settings.codec,
+            "synthetic": bool(truth.synthetic),
+            "segments": [[str(l), int(a), int(b)] for l, a, b in (truth.segments or ((truth.label, 0, F),))],
             "background_frames": int(settings.background_frames), "render_seconds": round(elapsed, 3),
             "actor_pixels_mean_fraction": {c.name: float(coverage[i].mean()) for i, c in enumerate(rig.cameras)},
             "frames_with_actor": {c.name: int((coverage[i] > 0).sum()) for i, c in enumerate(rig.cameras)}}
@@ -334,7 +361,7 @@ def write_take(out, rig: Rig, settings, solids: Solids, truth: Truth, progress=N
     with atomic_path(out / RIG_FILE) as tmp:
         Path(tmp).write_text(json.dumps(rig_doc, indent=2) + "\n")
     lines = (f"take {truth.name}", f"rig {rig.name}, {len(rig.cameras)} cameras", f"{F} frames at {rig.fps:g} Hz",
-             f"source {Path(truth.source).name}", f"seed {settings.seed}")
+             "source " + " + ".join(Path(x).name for x in str(truth.source).split(" + ")), f"seed {settings.seed}")
     write_image(out / SHEET_FILE, contact_sheet(sheet_images, [c.name for c in rig.cameras], mid, lines))
     return load_take_folder(out)
 
@@ -399,44 +426,71 @@ def studio_rig(settings, base=None) -> Rig:
     return rig
 
 
-def render_take(cfg, out=None, progress=None, frames: int | None = None) -> StudioTake:
-    """Render the first test sequence of ``cfg.data.test`` into the take folder ``out``.
-
-    ``out`` defaults to ``cfg.output / "take"``; ``frames`` (or ``cfg.studio.frames``) caps the
-    frame count; ``progress(line)`` receives one line per frame. The source take is read, its
-    leading T-pose dropped, resampled to ``studio.fps``, cut to ``start:stop``, retargeted (the
-    truth) and turned into the actor; with ``studio.center`` everything moves so that the root's
-    ground bounding box is centred in the capture volume.
-    """
-    from ..motion.retarget import retarget
+def _part_clip(cfg, seq, where: str, fps: float, cap: int | None):
+    """One take of the config read (T-pose dropped), resampled to ``fps`` and cut to start:stop (and ``cap``)."""
     from ..motion.skeleton import read_mocap, resample
-    from .actor import actor_from_clip, translated
-    from .rig import VOLUME_TARGET
-    st = cfg.studio
-    if not cfg.data.test:
-        raise InputError(f"{cfg.name}: data.test: no test sequence to render; add one "
-                         f"({{file: ..., label: ..., start: 0, stop: 120}})")
-    seq = cfg.data.test[0]
-    out = Path(out) if out is not None else Path(cfg.output) / "take"
-    rig = studio_rig(st)
-    clip = resample(read_mocap(seq.file, seq.skeleton), st.fps)
+    clip = resample(read_mocap(seq.file, seq.skeleton), fps)
     start = int(seq.start)
     stop = clip.n_frames if seq.stop is None else min(int(seq.stop), clip.n_frames)
     if start >= stop:
-        raise InputError(f"{cfg.name}: data.test[0].start: {start} is beyond the take's {clip.n_frames} frames at "
-                         f"{st.fps:g} fps ({seq.file}); lower start")
-    cap = frames if frames is not None else st.frames
+        raise InputError(f"{cfg.name}: {where}.start: {start} is beyond the take's {clip.n_frames} frames at "
+                         f"{fps:g} fps ({seq.file}); lower start")
     if cap is not None:
         stop = min(stop, start + int(cap))
-    sub = clip.frames(start, stop)
+    return clip.frames(start, stop), start, stop
+
+
+def render_take(cfg, out=None, progress=None, frames: int | None = None) -> StudioTake:
+    """Render the first test sequence of ``cfg.data.test`` (or the first ``cfg.data.join``) into ``out``.
+
+    ``out`` defaults to ``cfg.output / "take"``; ``frames`` (or ``cfg.studio.frames``) caps the
+    frame count (of each part, for a join); ``progress(line)`` receives one line per frame. The
+    source take is read, its leading T-pose dropped, resampled to ``studio.fps``, cut to
+    ``start:stop``, retargeted (the truth) and turned into the actor; with ``studio.center``
+    everything moves so that the root's ground bounding box is centred in the capture volume.
+
+    When ``data.join`` is non-empty its first entry is rendered instead: every part is prepared
+    as above and the parts are joined (:func:`fasttrack.motion.join.join_clips`, ``blend`` frames,
+    ``data.blend`` when the join gives none); the truth carries the parts' segments and
+    ``synthetic = True``.
+    """
+    from ..motion.join import join_clips
+    from ..motion.retarget import retarget
+    from .actor import actor_from_clip, translated
+    from .rig import VOLUME_TARGET
+    st = cfg.studio
+    joins = tuple(getattr(cfg.data, "join", ()) or ())
+    if not cfg.data.test and not joins:
+        raise InputError(f"{cfg.name}: data.test: no test sequence to render; add one "
+                         f"({{file: ..., label: ..., start: 0, stop: 120}})")
+    out = Path(out) if out is not None else Path(cfg.output) / "take"
+    rig = studio_rig(st)
+    cap = frames if frames is not None else st.frames
+    if joins:
+        jn = joins[0]
+        blend = int(cfg.data.blend if jn.blend is None else jn.blend)
+        parts = [_part_clip(cfg, p, f"data.join[0].parts[{i}]", st.fps, cap) for i, p in enumerate(jn.parts)]
+        sub, segments = join_clips([c for c, _, _ in parts], blend, [p.label for p in jn.parts])
+        start, stop = 0, sub.n_frames
+        name, source, label, synthetic = jn.name, " + ".join(str(p.file) for p in jn.parts), \
+            "+".join(p.label for p in jn.parts), True
+        what = " + ".join(f"{Path(p.file).name} {a}:{b}" for p, (_, a, b) in zip(jn.parts, parts)) + \
+            f" joined (blend {blend})"
+    else:
+        seq = cfg.data.test[0]
+        sub, start, stop = _part_clip(cfg, seq, "data.test[0]", st.fps, cap)
+        name, source, label, synthetic = seq.name or Path(seq.file).stem, str(seq.file), seq.label, False
+        segments = ((seq.label, 0, sub.n_frames),)
+        what = f"{Path(seq.file).name} frames {start}:{stop}"
     ret = retarget(sub)
     if progress is not None:
-        progress(f"render: {Path(seq.file).name} frames {start}:{stop} at {st.fps:g} fps, retargeting residual "
+        progress(f"render: {what} at {st.fps:g} fps, retargeting residual "
                  f"{ret.residual_mm:.1f} mm, rig {rig.name} ({', '.join(rig.names)})")
     G, P = sub.global_transforms()
-    truth = Truth(name=seq.name or Path(seq.file).stem, fps=float(st.fps), markers=ret.markers, poses=ret.poses,
-                  body=ret.body, joint_names=tuple(sub.skeleton.names), joint_positions=P, source=str(seq.file),
-                  seed=int(st.seed), frame_start=start, residual_mm=float(ret.residual_mm), label=seq.label)
+    truth = Truth(name=name, fps=float(st.fps), markers=ret.markers, poses=ret.poses,
+                  body=ret.body, joint_names=tuple(sub.skeleton.names), joint_positions=P, source=source,
+                  seed=int(st.seed), frame_start=start, residual_mm=float(ret.residual_mm), label=label,
+                  segments=tuple(segments), synthetic=synthetic)
     solids = actor_from_clip(sub, st.clothing)
     if st.center:
         off = centre_offset(P[:, 0, :2], VOLUME_TARGET[:2])

@@ -153,7 +153,7 @@ def take_dir(cfg) -> Path:
 
 
 def take_stamp(cfg) -> str:
-    return stamp(cfg.studio, cfg.data.test, getattr(cfg.data, "join", None), cfg.data.fps)
+    return stamp(cfg.studio, cfg.data.test, getattr(cfg.data, "join", None), cfg.data.blend, cfg.data.fps)
 
 
 def ensure_take(cfg, progress=log) -> Path:

@@ -1,0 +1,64 @@
+# Issue: tracking over an activity transition at 60 Hz (paper Table 4 / Fig. 3 analog), CMU BVH.
+# Priors trained on subject 07's walks (07_01..03, 07_06..11), subject 09's runs (09_01..11, label jog)
+# and subject 02's walk 02_01; none holds a transition. The test sequence is SYNTHETIC: subject 02's
+# held-out walk 02_02 (frames 40:100) joined to its held-out jog 02_03 (frames 10:60) with an 8-frame
+# slerp blend (fasttrack.motion.join; flagged synthetic, walk/jog segments in the take).
+# Baseline, CRBM, imCRBM-2L (labelled) and imCRBM-10U (unsupervised); 4 cameras, 1000 particles, 5 runs.
+name: transition_60
+output: ../runs/transition_60
+seed: 0
+
+data:
+  fps: 60
+  blend: 8
+  train:
+    - {file: ../data/mocap/cmu/bvh/07_01.bvh, label: walk}
+    - {file: ../data/mocap/cmu/bvh/07_02.bvh, label: walk}
+    - {file: ../data/mocap/cmu/bvh/07_03.bvh, label: walk}
+    - {file: ../data/mocap/cmu/bvh/07_06.bvh, label: walk}
+    - {file: ../data/mocap/cmu/bvh/07_07.bvh, label: walk}
+    - {file: ../data/mocap/cmu/bvh/07_08.bvh, label: walk}
+    - {file: ../data/mocap/cmu/bvh/07_09.bvh, label: walk}
+    - {file: ../data/mocap/cmu/bvh/07_10.bvh, label: walk}
+    - {file: ../data/mocap/cmu/bvh/07_11.bvh, label: walk}
+    - {file: ../data/mocap/cmu/bvh/09_01.bvh, label: jog}
+    - {file: ../data/mocap/cmu/bvh/09_02.bvh, label: jog}
+    - {file: ../data/mocap/cmu/bvh/09_03.bvh, label: jog}
+    - {file: ../data/mocap/cmu/bvh/09_04.bvh, label: jog}
+    - {file: ../data/mocap/cmu/bvh/09_05.bvh, label: jog}
+    - {file: ../data/mocap/cmu/bvh/09_06.bvh, label: jog}
+    - {file: ../data/mocap/cmu/bvh/09_07.bvh, label: jog}
+    - {file: ../data/mocap/cmu/bvh/09_08.bvh, label: jog}
+    - {file: ../data/mocap/cmu/bvh/09_09.bvh, label: jog}
+    - {file: ../data/mocap/cmu/bvh/09_10.bvh, label: jog}
+    - {file: ../data/mocap/cmu/bvh/09_11.bvh, label: jog}
+    - {file: ../data/mocap/cmu/bvh/02_01.bvh, label: walk}
+  test:
+    - {file: ../data/mocap/cmu/bvh/02_02.bvh, label: walk, start: 40, stop: 100}
+  join:
+    - name: walk_to_jog_02
+      parts:
+        - {file: ../data/mocap/cmu/bvh/02_02.bvh, label: walk, start: 40, stop: 100}
+        - {file: ../data/mocap/cmu/bvh/02_03.bvh, label: jog, start: 10, stop: 60}
+
+model:
+  hidden: 100
+  order: 1
+  epochs: 500
+
+studio:
+  rig: quad
+  fps: 60
+  seed: 5
+
+tracker:
+  particles: 1000
+
+evaluation:
+  runs: 5
+
+methods:
+  - {name: baseline, dynamics: baseline}
+  - {name: crbm, dynamics: model}
+  - {name: imcrbm2l, dynamics: model, model: {components: 2, labelled: true}}
+  - {name: imcrbm10u, dynamics: model, model: {components: 10, epochs: 200}}

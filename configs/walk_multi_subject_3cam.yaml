@@ -1,0 +1,52 @@
+# Issue: multi-view walking with 3 cameras (paper Table 2 analog: HumanEva-I walking, subjects tracked
+# with a prior trained on the pooled subjects). Same priors as walk_multi_subject (02 + 07 + 35 walks);
+# tested on subject 02's held-out walk 02_02 (first 100 frames at 60 Hz) with cameras BW1..BW3 only,
+# 1000 particles, Baseline alongside, 5 runs each.
+name: walk_multi_subject_3cam
+output: ../runs/walk_multi_subject_3cam
+seed: 0
+
+data:
+  fps: 60
+  train:
+    - {file: ../data/mocap/cmu/bvh/02_01.bvh, label: walk}
+    - {file: ../data/mocap/cmu/bvh/07_02.bvh, label: walk}
+    - {file: ../data/mocap/cmu/bvh/07_03.bvh, label: walk}
+    - {file: ../data/mocap/cmu/bvh/07_06.bvh, label: walk}
+    - {file: ../data/mocap/cmu/bvh/07_07.bvh, label: walk}
+    - {file: ../data/mocap/cmu/bvh/07_08.bvh, label: walk}
+    - {file: ../data/mocap/cmu/bvh/07_09.bvh, label: walk}
+    - {file: ../data/mocap/cmu/bvh/07_10.bvh, label: walk}
+    - {file: ../data/mocap/cmu/bvh/07_11.bvh, label: walk}
+    - {file: ../data/mocap/cmu/amc/35/30fps/35_01.amc, skeleton: ../data/mocap/cmu/amc/35/35.asf, label: walk}
+    - {file: ../data/mocap/cmu/amc/35/30fps/35_02.amc, skeleton: ../data/mocap/cmu/amc/35/35.asf, label: walk}
+    - {file: ../data/mocap/cmu/amc/35/30fps/35_03.amc, skeleton: ../data/mocap/cmu/amc/35/35.asf, label: walk}
+    - {file: ../data/mocap/cmu/amc/35/30fps/35_04.amc, skeleton: ../data/mocap/cmu/amc/35/35.asf, label: walk}
+    - {file: ../data/mocap/cmu/amc/35/30fps/35_05.amc, skeleton: ../data/mocap/cmu/amc/35/35.asf, label: walk}
+    - {file: ../data/mocap/cmu/amc/35/30fps/35_06.amc, skeleton: ../data/mocap/cmu/amc/35/35.asf, label: walk}
+    - {file: ../data/mocap/cmu/amc/35/30fps/35_07.amc, skeleton: ../data/mocap/cmu/amc/35/35.asf, label: walk}
+    - {file: ../data/mocap/cmu/amc/35/30fps/35_08.amc, skeleton: ../data/mocap/cmu/amc/35/35.asf, label: walk}
+  test:
+    - {file: ../data/mocap/cmu/bvh/02_02.bvh, label: walk, stop: 102}
+
+model:
+  hidden: 100
+  order: 1
+  epochs: 500
+
+studio:
+  rig: quad
+  fps: 60
+  seed: 1
+
+tracker:
+  particles: 1000
+  cameras: [BW1, BW2, BW3]
+
+evaluation:
+  runs: 5
+
+methods:
+  - {name: baseline, dynamics: baseline}
+  - {name: crbm, dynamics: model}
+  - {name: imcrbm10u, dynamics: model, model: {components: 10, epochs: 200}}

@@ -1,0 +1,42 @@
+# Issue: multi-view walking, prior trained on ONE OTHER subject (paper Table 1, "S1" column analog).
+# First-order CRBM and unsupervised 10-component imCRBM trained on subject 35's walks 35_01..08
+# (30 fps AMC resampled to 60 Hz); tested on subject 07's held-out walk 07_01 (first 100 frames),
+# 4 cameras, 1000 particles, Baseline alongside, 5 runs each.
+name: walk_other_subject
+output: ../runs/walk_other_subject
+seed: 0
+
+data:
+  fps: 60
+  train:
+    - {file: ../data/mocap/cmu/amc/35/30fps/35_01.amc, skeleton: ../data/mocap/cmu/amc/35/35.asf, label: walk}
+    - {file: ../data/mocap/cmu/amc/35/30fps/35_02.amc, skeleton: ../data/mocap/cmu/amc/35/35.asf, label: walk}
+    - {file: ../data/mocap/cmu/amc/35/30fps/35_03.amc, skeleton: ../data/mocap/cmu/amc/35/35.asf, label: walk}
+    - {file: ../data/mocap/cmu/amc/35/30fps/35_04.amc, skeleton: ../data/mocap/cmu/amc/35/35.asf, label: walk}
+    - {file: ../data/mocap/cmu/amc/35/30fps/35_05.amc, skeleton: ../data/mocap/cmu/amc/35/35.asf, label: walk}
+    - {file: ../data/mocap/cmu/amc/35/30fps/35_06.amc, skeleton: ../data/mocap/cmu/amc/35/35.asf, label: walk}
+    - {file: ../data/mocap/cmu/amc/35/30fps/35_07.amc, skeleton: ../data/mocap/cmu/amc/35/35.asf, label: walk}
+    - {file: ../data/mocap/cmu/amc/35/30fps/35_08.amc, skeleton: ../data/mocap/cmu/amc/35/35.asf, label: walk}
+  test:
+    - {file: ../data/mocap/cmu/bvh/07_01.bvh, label: walk, stop: 102}
+
+model:
+  hidden: 100
+  order: 1
+  epochs: 500
+
+studio:
+  rig: quad
+  fps: 60
+  seed: 1
+
+tracker:
+  particles: 1000
+
+evaluation:
+  runs: 5
+
+methods:
+  - {name: baseline, dynamics: baseline}
+  - {name: crbm, dynamics: model}
+  - {name: imcrbm10u, dynamics: model, model: {components: 10, epochs: 200}}
