@@ -52,7 +52,7 @@ def test_paths_resolve_relative_to_config(tmp_path):
     sub.mkdir()
     p = write(sub, "data:\n  train: [{file: ../data/a.bvh, label: walk}]\n")
     cfg = load_config(p)
-    assert cfg.data.train[0].file == sub / "../data/a.bvh"
+    assert cfg.data.train[0].file == tmp_path / "data" / "a.bvh"
     assert cfg.data.train[0].label == "walk"
 
 

@@ -7,7 +7,8 @@ A config lists the methods to compare under ``methods:``::
       - {name: crbm, dynamics: model, model: {components: 1, order: 1}}
       - {name: imcrbm2l, dynamics: model, model: {components: 2, labelled: true}}
 
-``model`` holds overrides of the config's ``model:`` section for this method's
+``tau`` and ``gibbs_steps`` override the tracker's test-time temperature and Gibbs steps for
+this method's prior (e.g. an imCRBM tracked at its learning temperature). ``model`` holds overrides of the config's ``model:`` section for this method's
 prior; ``model_file`` points to an already trained ``model.h5`` instead.
 The same observations, particles and likelihood are used for every method.
 """
@@ -25,10 +26,16 @@ class MethodSpec:
     model: dict[str, Any] = field(default_factory=dict)
     model_file: Optional[Path] = None
     filter: Optional[Literal["sir", "annealed"]] = None   # None: tracker.filter
+    tau: Optional[float] = None          # test-time component temperature; None: tracker.tau
+    gibbs_steps: Optional[int] = None    # G; None: tracker.gibbs_steps
 
     def __post_init__(self):
         if not self.name.replace("_", "").replace("-", "").isalnum():
             raise ValueError(f"method name {self.name!r} must be letters, digits, '-' or '_'")
+        if self.tau is not None and not self.tau > 0:
+            raise ValueError(f"method {self.name!r}: tau must be > 0, got {self.tau}")
+        if self.gibbs_steps is not None and self.gibbs_steps < 1:
+            raise ValueError(f"method {self.name!r}: gibbs_steps must be >= 1, got {self.gibbs_steps}")
         if self.dynamics == "baseline" and (self.model or self.model_file):
             raise ValueError(f"method {self.name!r}: a baseline method takes no model or model_file")
 

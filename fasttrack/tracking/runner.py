@@ -285,7 +285,9 @@ def make_dynamics(cfg, method: MethodSpec, models: tuple):
     path, lower = models
     model = load_model(path)
     low = load_model(lower) if lower is not None else None
-    return PriorDynamics(model, cfg.tracker.prior_diffusion.std(), cfg.tracker.gibbs_steps, cfg.tracker.tau, low)
+    G = method.gibbs_steps if method.gibbs_steps is not None else cfg.tracker.gibbs_steps
+    tau = method.tau if method.tau is not None else cfg.tracker.tau
+    return PriorDynamics(model, cfg.tracker.prior_diffusion.std(), G, tau, low)
 
 
 class Timer:
