@@ -192,3 +192,27 @@ def test_generate_command(tmp_path, capsys):
     assert cli_main(["generate", str(tmp_path / "model.h5"), "--frames", "3", "--seed-from",
                      str(tmp_path / "seed.npy"), "--start", "28", "--out", str(out)]) == 2
     assert "needs 3 seed frames" in capsys.readouterr().err
+
+
+def test_train_and_generate_on_shipped_cmu_takes(tmp_path, capsys):
+    """End to end on real mocap: fasttrack train (labelled imCRBM-2) then generate seeded from the stored config."""
+    from pathlib import Path
+    amc = Path(__file__).resolve().parents[1] / "data" / "mocap" / "cmu" / "amc" / "35"
+    take = lambda n, lab, stop="": (f"    - {{file: {amc / '30fps' / (n + '.amc')}, skeleton: {amc / '35.asf'}, "
+                                    f"label: {lab}{', stop: ' + stop if stop else ''}}}")
+    cfg = tmp_path / "cmu.yaml"
+    cfg.write_text("\n".join([
+        "name: cmu", f"output: {tmp_path / 'run'}", "data:", "  fps: 30", "  train:",
+        take("35_01", "walk", "40"), take("35_17", "jog"), "  test:", take("35_29", "walk", "20"),
+        "model:", "  components: 2", "  labelled: true", "  hidden: 8", "  epochs: 2", "  cd_steps: 2",
+        "  checkpoint_every: 0", "  gibbs_steps: 5"]) + "\n")
+    assert cli_main(["train", str(cfg), "--quiet"]) == 0
+    model = load_model(tmp_path / "run" / "model.h5")
+    assert model.labels == ("walk", "jog") and model.normalizer is not None and model.dim == 40
+    assert not (tmp_path / "run" / "checkpoint.h5").exists()
+    out = tmp_path / "gen.h5"
+    assert cli_main(["generate", str(tmp_path / "run" / "model.h5"), "--frames", "6", "--out", str(out)]) == 0
+    with h5py.File(out) as f:
+        poses = np.array(f["poses"])
+        assert poses.shape == (2 + 6, 40) and np.all(np.isfinite(poses))
+        assert "35_29" in f.attrs["seed_source"]

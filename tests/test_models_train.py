@@ -28,7 +28,7 @@ def assert_params_close(a, b, rtol=1e-10, atol=1e-12):
 
 
 @pytest.mark.parametrize("K,D,H,N,labelled", [(1, 3, 7, 1, False), (2, 3, 5, 2, False), (3, 2, 9, 1, True),
-                                              (3, 4, 4, 2, False)])
+                                              (3, 4, 4, 2, False), (2, 3, 6, 1, "all")])
 @pytest.mark.parametrize("kernel", ["fused", "blas"])
 def test_cd_statistics_match_reference(K, D, H, N, labelled, kernel):
     p, rng = random_model(K, D, H, N)
@@ -36,7 +36,9 @@ def test_cd_statistics_match_reference(K, D, H, N, labelled, kernel):
     X = 1.3 * rng.normal(size=(B, D))
     Hh = rng.normal(size=(B, N * D))
     labels = np.full(B, -1)
-    if labelled:
+    if labelled == "all":
+        labels[:] = rng.integers(0, K, size=B)
+    elif labelled:
         labels[::2] = rng.integers(0, K, size=labels[::2].size)
     keys = tr.draw_keys(rng, B)
     uq, uh = kn.step_uniforms(keys, M + 1, H)
@@ -243,3 +245,25 @@ def test_settings_defaults_and_strict_loading():
         from_dict(ModelSettings, {"epoch": 3})
     with pytest.raises(InputError, match="gradient"):
         from_dict(ModelSettings, {"gradient": "fast"})
+
+
+@pytest.mark.parametrize("gradient", ["exact", "code"])
+def test_train_step_matches_reference_pipeline(gradient):
+    """One full mini-batch step (keys, history noise, CD-3, gradients, momentum update) against naive.py."""
+    p, rng = random_model(2, 3, 5, 2, seed=13)
+    v = p.zeros_like()
+    X, Hh = rng.normal(size=(30, 3)), rng.normal(size=(30, 6))
+    labels = np.full(30, -1)
+    s = ModelSettings(components=2, hidden=5, order=2, cd_steps=3, tau=5.0, lr=0.05, lr_A=0.01, weight_decay=1e-3,
+                      history_noise=0.3, gradient=gradient)
+    p_ref, v_ref = p.copy(), v.copy()
+    err = tr.train_step(p, v, X, Hh, labels, np.random.default_rng(4), s, 0.5)
+    r = np.random.default_rng(4)
+    keys = tr.draw_keys(r, 30)
+    Hn = Hh + 0.3 * r.standard_normal(Hh.shape)
+    uq, uh = kn.step_uniforms(keys, 4, 5)
+    st = naive.cd_statistics(p_ref, X, Hn, labels, uq, uh, 3, 5.0)
+    g = naive.gradients(p_ref, X, Hn, *st, gradient)
+    naive.momentum_update(p_ref, v_ref, g, 30, 0.05, 0.01, 0.5, 1e-3)
+    assert_params_close(p, p_ref, rtol=1e-12, atol=1e-13)
+    assert abs(err - np.sum((X - st[2]) ** 2)) < 1e-9

@@ -9,6 +9,7 @@ wall-clock time over ``--repeats``; ratios are to the reference measured in the 
 """
 from __future__ import annotations
 
+import os
 import time
 
 import numba
@@ -81,7 +82,8 @@ def run(args) -> None:
     repeats = int(getattr(args, "repeats", 5) or 5)
     quick = bool(getattr(args, "quick", False))
     rng = np.random.default_rng(0)
-    print(f"# threads {numba.get_num_threads()}, D={D}, H={H}; medians of {repeats} repeats (wall clock)")
+    print(f"# threads {numba.get_num_threads()}, D={D}, H={H}; medians of {repeats} repeats (wall clock); "
+          f"load average {os.getloadavg()[0]:.1f} on {os.cpu_count()} CPUs")
     print("\n## CD-10 training, batch 100: cases/s (ratio to the per-window NumPy reference)")
     print(f"{'K':>3} {'N':>2} {'fused':>10} {'blas':>10} {'naive':>8} {'fused/naive':>12} {'blas/naive':>11}"
           f" {'fused/blas':>11}")
@@ -100,3 +102,5 @@ def run(args) -> None:
         print(f"{K:>3} {t['float64'] * 1e3:>9.1f} {t['float32'] * 1e3:>9.1f} {t['naive'] * 1e3:>10.0f} "
               f"{t['naive'] / t['float64']:>10.0f} {t['naive'] / t['float32']:>10.0f} "
               f"{t['float64'] / t['float32']:>8.2f}", flush=True)
+    print(f"\n# load average {os.getloadavg()[0]:.1f}; numba threading layer: {numba.threading_layer()} (omp pays a scheduling delay per parallel region "
+          f"on a loaded machine; NUMBA_THREADING_LAYER=workqueue avoids it)")

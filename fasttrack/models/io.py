@@ -2,7 +2,8 @@
 
 Layout (format ``fasttrack-motion-model``, version :data:`FORMAT_VERSION`)::
 
-    /                 attrs: format, format_version, kind ("model" | "checkpoint"), labels (JSON),
+    /                 attrs: format, format_version, kind ("model" | "checkpoint"), components K,
+                             dim D, hidden H, order N (informative; the shapes rule), labels (JSON),
                              settings (JSON of ModelSettings), config (resolved YAML text),
                              fasttrack_version, numpy_version, numba_version, h5py_version, created
     /params/{W,A,B,C,Dh}      float64 (shapes in fasttrack.models.params)
@@ -45,6 +46,9 @@ def _write(path, model, kind: str, state=None) -> None:
             f.attrs["format"] = FORMAT
             f.attrs["format_version"] = FORMAT_VERSION
             f.attrs["kind"] = kind
+            for name, value in (("components", model.components), ("dim", model.dim), ("hidden", model.hidden),
+                                ("order", model.order)):
+                f.attrs[name] = int(value)
             f.attrs["labels"] = json.dumps(list(model.labels))
             f.attrs["settings"] = json.dumps(to_dict(model.settings))
             f.attrs["config"] = model.config_text or ""

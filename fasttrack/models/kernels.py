@@ -300,22 +300,34 @@ def hidden_probs(a, e, off, H, prob):
 
 @njit
 def sample_hidden(prob, key, c0, idx):
-    """Draw z_j = [u[c0 + j] < prob[j]] and list the active units: idx[:n] = {j : z_j = 1}; returns n."""
+    """Draw z_j = [u[c0 + j] < prob[j]] and list the active units: idx[:n] = {j : z_j = 1}; returns n.
+
+    The draws go to idx first (a vectorisable pass), then idx is compacted in place.
+    """
+    H = prob.shape[0]
+    for j in range(H):
+        idx[j] = 1 if uniform(key, c0 + j) < prob[j] else 0
     n = 0
-    for j in range(prob.shape[0]):
+    for j in range(H):
+        f = idx[j]
         idx[n] = j
-        n += 1 if uniform(key, c0 + j) < prob[j] else 0
+        n += f
     return n
 
 
 @njit
 def sample_hidden_from(a, e, off, H, key, c0, idx):
-    """:func:`sample_hidden` with prob = σ(a[off+j]) formed on the fly (as :func:`hidden_probs` does)."""
-    n = 0
+    """:func:`sample_hidden` with σ(a[off+j]) = num/(1 + e) from e = exp(−|a|), compared as
+    u·(1 + e) < num (no division); the draws go to idx first (a vectorisable pass), then idx is
+    compacted in place to the active units. Returns their number."""
     for j in range(H):
         num = 1.0 if a[off + j] >= 0.0 else e[off + j]
+        idx[j] = 1 if uniform(key, c0 + j) * (1.0 + e[off + j]) < num else 0
+    n = 0
+    for j in range(H):
+        f = idx[j]
         idx[n] = j
-        n += 1 if uniform(key, c0 + j) < num / (1.0 + e[off + j]) else 0
+        n += f
     return n
 
 
@@ -383,11 +395,20 @@ def hidden_inputs_block(xs, nb, dhat, W, a):
 def block_components(xs, nb, chat, dhat, W, a, e, F, tau, keys, c, fixed, ks):
     """One component draw for items q < nb of a block at visibles xs (Appendix steps 1 and 5).
 
-    Fills a (all k), e = exp(−|a|) (for the k used) and ks[q]: 0 if K = 1, ``fixed[q]`` if ≥ 0
-    (a labelled positive phase), else a draw from p(q | x, h) at τ with uniform counter ``c``.
+    Fills a (all k, or only the fixed ones when every item of the block has one), e = exp(−|a|)
+    (for the k used) and ks[q]: 0 if K = 1, ``fixed[q]`` if ≥ 0 (a labelled positive phase), else
+    a draw from p(q | x, h) at τ with uniform counter ``c``.
     """
     K, D, H = W.shape
-    hidden_inputs_block(xs, nb, dhat, W, a)
+    all_fixed = K > 1
+    for q in range(nb):
+        if fixed[q] < 0:
+            all_fixed = False
+    if all_fixed:                  # a labelled positive phase: only each item's own component is needed
+        for q in range(nb):
+            hidden_input(xs[q], dhat[q, fixed[q]], W[fixed[q]], a[q], fixed[q] * H)
+    else:
+        hidden_inputs_block(xs, nb, dhat, W, a)
     for q in range(nb):
         if K == 1:
             exp_neg_abs_auto(a[q], 0, H, e[q])

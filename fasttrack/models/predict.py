@@ -12,10 +12,10 @@ and returns the last x and k. The history terms ĉ_k = C_k + h A_k and d̂_k = D
 computed once per particle (one GEMM each) before the loop; the loop is one parallel Numba
 kernel over particles (:func:`_predict_kernel`) whose random numbers are counter-based (one key
 per particle, counters of :func:`fasttrack.models.kernels.step_counter`), so the result does
-not depend on the thread count; in float64 it equals :func:`fasttrack.models.naive.predict` fed
-the same numbers. The kernel runs in float32 by default (``model.precision``): it is about twice
-as fast (the visible–hidden products are the cost, and twice as many fit a vector), and the
-tracker needs no more precision. :func:`generate` rolls the prediction forward T frames to synthesise motion.
+not depend on the thread count; in float64 (the default) it equals
+:func:`fasttrack.models.naive.predict` fed the same numbers. A float32 kernel is available
+(``model.settings.precision``); it halves the cost of the visible–hidden products only.
+:func:`generate` rolls the prediction forward T frames to synthesise motion.
 """
 from __future__ import annotations
 
@@ -42,7 +42,7 @@ def _predict_kernel(x0, chat, dhat, W, Wt, keys, G, tau, x_out, comp_out):
         a = np.empty((NB, K * H), W.dtype)
         e = np.empty((NB, K * H), W.dtype)
         F = np.empty((NB, K))
-        idx = np.empty(H, np.int64)
+        idx = np.empty(H, np.int32)
         ks = np.empty(NB, np.int64)
         xs = x_out[p0:p0 + nb]
         ch = chat[p0:p0 + nb]
@@ -61,7 +61,7 @@ def _predict_kernel(x0, chat, dhat, W, Wt, keys, G, tau, x_out, comp_out):
             comp_out[p0 + q] = ks[q]
 
 
-PRECISIONS = ("float32", "float64")
+PRECISIONS = ("float64", "float32")
 
 
 def _kernel_arrays(model, precision: str):
@@ -108,10 +108,9 @@ def predict(model, hist_z, G: int, tau: float, rng: np.random.Generator, precisi
 
     ``model`` is a :class:`~fasttrack.models.model.MotionModel` (or bare :class:`Params`); G Gibbs
     alternations at component temperature ``tau`` (module docstring); ``rng`` draws one key per
-    particle. ``precision`` of the kernel: ``float32`` (about twice as fast; decisions agree with
-    float64 except where a uniform falls within ~1e-6 of its probability) or ``float64`` (matches
-    :func:`fasttrack.models.naive.predict` to rounding); default the model's ``settings.precision``,
-    float64 for bare Params.
+    particle. ``precision`` of the kernel: ``float64`` (matches :func:`fasttrack.models.naive.predict`
+    to rounding) or ``float32`` (decisions agree with float64 except where a uniform falls within
+    ~1e-6 of its probability); default the model's ``settings.precision``, float64 for bare Params.
     """
     if precision is None:
         precision = "float64" if isinstance(model, Params) else model.settings.precision

@@ -24,15 +24,19 @@ negative phase still samples it); otherwise it is sampled in both phases (imCRBM
 the G alternations of a prediction (paper: 100). The tracker has its own ``tracker.gibbs_steps``
 and ``tracker.tau``; these two are the defaults of ``fasttrack generate`` and ``MotionModel.predict``.
 
-``precision``: the dtype of the prediction kernel. ``float32`` (default) is about twice as fast
-(``fasttrack bench models``) and its samples differ from float64 ones only where a uniform falls
-within ~1e-6 of its probability; ``float64`` matches the NumPy reference to rounding. Training
-always runs in float64.
+``precision``: the dtype of the prediction kernel. ``float64`` (default) matches the NumPy
+reference to rounding; ``float32`` halves the cost of the visible–hidden products but not of the
+rest, and measured only 1.1–1.4× faster end to end on the 2-core development machine
+(``fasttrack bench models``), so it is an option, not the default; its samples differ from
+float64 ones only where a uniform falls within ~1e-6 of its probability. Training always runs in
+float64.
 
 ``kernel``: the implementation of the CD-M chain — ``fused`` (one parallel Numba kernel over the
 cases of a mini-batch) or ``blas`` (NumPy, one GEMM per Gibbs step over the mini-batch, grouped
-per component). Both draw the same counter-based random numbers and agree to rounding; ``fused``
-is the default because it is the faster one on CPUs (``fasttrack bench models``).
+per component). Both draw the same counter-based random numbers and agree to rounding. ``fused``
+is the default: single-threaded it is 1.2× (K = 1) to 2–6× (K ≥ 2) faster than ``blas``
+(``fasttrack bench models``); with Numba's ``omp`` threading layer on a loaded machine its
+one parallel region per mini-batch can stall, where ``blas`` (no parallel region) does not.
 
 ``divergence``: training stops with an error when the epoch's reconstruction error is NaN/inf
 or exceeds this factor times the first epoch's (the last good parameters are kept).
@@ -72,4 +76,4 @@ class ModelSettings:
     # --- prediction / generation ---
     tau_test: float = bounded(1.0, gt=0, doc="component temperature at test time")
     gibbs_steps: int = bounded(100, ge=1, doc="G alternations per prediction")
-    precision: Literal["float32", "float64"] = "float32"
+    precision: Literal["float64", "float32"] = "float64"

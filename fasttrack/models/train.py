@@ -36,6 +36,7 @@ import json
 import math
 import time
 from dataclasses import dataclass, field
+from pathlib import Path
 from typing import Callable, Optional
 
 import numpy as np
@@ -69,7 +70,7 @@ def _cd_fused(X, chat, dhat, W, Wt, labels, keys, M, tau, kpos, ppos, xneg, kneg
         a = np.empty((NB, K * H))
         e = np.empty((NB, K * H))
         F = np.empty((NB, K))
-        idx = np.empty((NB, H), np.int64)
+        idx = np.empty((NB, H), np.int32)
         na = np.empty(NB, np.int64)
         ks = np.empty(NB, np.int64)
         xs = xneg[b0:b0 + nb]
@@ -192,6 +193,13 @@ def cd_statistics(params: Params, X, Hh, labels, keys, cd_steps: int, tau: float
     B = X.shape[0]
     K, D, H = params.W.shape
     M = int(cd_steps)
+    if X.shape != (B, D) or Hh.shape != (B, params.A.shape[1]) or labels.shape != (B,) or keys.shape != (B,):
+        raise ValueError(f"cd_statistics: shapes X {X.shape}, H {Hh.shape}, labels {labels.shape}, keys "
+                         f"{keys.shape} do not fit B={B}, D={D}, N*D={params.A.shape[1]}")
+    if B and labels.max() >= K:
+        raise ValueError(f"cd_statistics: labels must be < K={K} (or -1 to sample), got {labels.max()}")
+    if M < 1:
+        raise ValueError(f"cd_statistics: cd_steps must be >= 1, got {M}")
     chat, dhat = params.history_terms(Hh)
     if kernel == "fused":
         kpos = np.empty(B, np.int64)
@@ -384,8 +392,8 @@ def train(settings: ModelSettings, X, H, labels=None, rng: Optional[np.random.Ge
     ``labels`` (n,) activity labels (ints or strings; used when ``settings.labelled``), ``rng`` the
     generator of everything random (seeded from ``settings.seed`` when None), ``progress(info)``
     is called after every epoch with a :class:`TrainProgress`, ``checkpoint(model, state)`` every
-    ``settings.checkpoint_every`` epochs and, before a :class:`DivergenceError` is raised, with
-    the last good state. ``state`` continues an interrupted run (its generator state included).
+    ``settings.checkpoint_every`` epochs and, with the last good state, before a
+    :class:`DivergenceError` is raised or a KeyboardInterrupt is passed on. ``state`` continues an interrupted run (its generator state included).
     """
     from .model import MotionModel
     s = settings
@@ -424,11 +432,16 @@ def train(settings: ModelSettings, X, H, labels=None, rng: Optional[np.random.Ge
         perm = rng.permutation(n)
         mom = 0.0 if epoch < s.warmup_epochs else s.momentum
         total = 0.0
-        for b0 in range(0, n, s.batch):
-            idx = perm[b0:b0 + s.batch]
-            total += train_step(params, velocity, X[idx], H[idx], lab[idx], rng, s, mom)
-            if not math.isfinite(total):
-                break
+        try:
+            for b0 in range(0, n, s.batch):
+                idx = perm[b0:b0 + s.batch]
+                total += train_step(params, velocity, X[idx], H[idx], lab[idx], rng, s, mom)
+                if not math.isfinite(total):
+                    break
+        except KeyboardInterrupt:           # keep what the completed epochs learned
+            if checkpoint is not None:
+                checkpoint(make_model(last_good), last_good)
+            raise
         recon = total / n
         bad = not math.isfinite(recon) or not params.is_finite()
         if not bad and first is not None and recon > s.divergence * first:
@@ -484,8 +497,8 @@ def throttle(fn: Callable, every_s: float = 2.0) -> Callable:
     return call
 
 
-def checkpoint_path(model_path) -> "Path":
-    from pathlib import Path
+def checkpoint_path(model_path) -> Path:
+    """``checkpoint.h5`` beside ``model.h5`` (``<stem>.checkpoint.h5`` beside any other name)."""
     p = Path(model_path)
     return p.with_name(p.stem + ".checkpoint.h5") if p.name != "model.h5" else p.with_name("checkpoint.h5")
 
