@@ -42,7 +42,7 @@ class ObserveSettings:
     var_floor: float = bounded(9.0, gt=0, doc="floor of the per-pixel background variance, grey levels²")
     fg_threshold: float = bounded(4.0, gt=0, doc="Mahalanobis distance (σ units) above which a pixel is foreground")
     shadow: bool = True
-    shadow_lo: float = bounded(0.4, gt=0, lt=1, doc="shadow brightness ratio I/μ, lower bound")
+    shadow_lo: float = bounded(0.55, gt=0, lt=1, doc="shadow brightness ratio I/μ, lower bound (below: dark clothing, not shadow)")
     shadow_hi: float = bounded(0.95, gt=0, le=1, doc="shadow brightness ratio I/μ, upper bound")
     shadow_distortion: float = bounded(3.0, gt=0, doc="largest colour/texture distortion of a shadow, σ units")
     shadow_window_grey: int = bounded(5, ge=3, doc="odd window (pixels) of the grey shadow test")
