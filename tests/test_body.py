@@ -239,3 +239,12 @@ def test_same_results_with_one_and_two_threads():
     np.testing.assert_array_equal(t1, t2)
     np.testing.assert_array_equal(v1, v2)
     assert 0 < v1.sum() < len(v1)
+
+
+def test_cones_kernel_matches_numpy_reference():
+    from fasttrack.body.kinematics import cones, cones_reference, forward_kinematics
+    from fasttrack.body.model import body_from_lengths
+    b = body_from_lengths(1700.0)
+    x = np.random.default_rng(11).normal(0, 0.6, (33, 40))
+    R, t = forward_kinematics(x, b)
+    np.testing.assert_allclose(cones(R, t, b), cones_reference(R, t, b), rtol=0, atol=1e-9)

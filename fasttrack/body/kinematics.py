@@ -171,13 +171,22 @@ def pose_markers(poses, body: BodyShape) -> np.ndarray:
     return markers(R, t, body)
 
 
-def cones(R: np.ndarray, t: np.ndarray, body: BodyShape) -> np.ndarray:
-    """World cones (P,15,4,3): rows are proximal centre p0, distal centre p1, unit axes u, v.
+@pjit
+def cones_kernel(R, t, seg_frame, seg_vec, seg_u, seg_v, out):
+    """out[n, s] = (t_f, t_f + R_f·seg_vec_s, R_f·u_s, R_f·v_s) with f = seg_frame[s]; one pose per prange item."""
+    for n in prange(R.shape[0]):
+        for s in range(seg_frame.shape[0]):
+            f = seg_frame[s]
+            for i in range(3):
+                a = R[n, f, i, 0] * seg_vec[s, 0] + R[n, f, i, 1] * seg_vec[s, 1] + R[n, f, i, 2] * seg_vec[s, 2]
+                out[n, s, 0, i] = t[n, f, i]
+                out[n, s, 1, i] = t[n, f, i] + a
+                out[n, s, 2, i] = R[n, f, i, 0] * seg_u[s, 0] + R[n, f, i, 1] * seg_u[s, 1] + R[n, f, i, 2] * seg_u[s, 2]
+                out[n, s, 3, i] = R[n, f, i, 0] * seg_v[s, 0] + R[n, f, i, 1] * seg_v[s, 1] + R[n, f, i, 2] * seg_v[s, 2]
 
-    The cross-section at fraction s ∈ [0,1] along the axis is the ellipse
-    ``p(s) + a(s)·cosφ·u + b(s)·sinφ·v`` with ``a(s) = a0 + s(a1−a0)``, ``b`` likewise,
-    semi-axes from ``body.radii``.
-    """
+
+def cones_reference(R: np.ndarray, t: np.ndarray, body: BodyShape) -> np.ndarray:
+    """Plain NumPy twin of :func:`cones` (the test oracle)."""
     Rs = R[:, SEGMENT_FRAME]
     p0 = t[:, SEGMENT_FRAME]
     out = np.empty((R.shape[0], N_SEGMENTS, 4, 3))
@@ -185,6 +194,21 @@ def cones(R: np.ndarray, t: np.ndarray, body: BodyShape) -> np.ndarray:
     out[:, :, 1] = p0 + np.einsum("psij,sj->psi", Rs, body.seg_axis * body.seg_length[:, None])
     out[:, :, 2] = np.einsum("psij,sj->psi", Rs, body.seg_u)
     out[:, :, 3] = np.einsum("psij,sj->psi", Rs, body.seg_v)
+    return out
+
+
+def cones(R: np.ndarray, t: np.ndarray, body: BodyShape) -> np.ndarray:
+    """World cones (P,15,4,3): rows are proximal centre p0, distal centre p1, unit axes u, v.
+
+    The cross-section at fraction s ∈ [0,1] along the axis is the ellipse
+    ``p(s) + a(s)·cosφ·u + b(s)·sinφ·v`` with ``a(s) = a0 + s(a1−a0)``, ``b`` likewise,
+    semi-axes from ``body.radii``.
+    """
+    R = np.ascontiguousarray(R, dtype=np.float64)
+    t = np.ascontiguousarray(t, dtype=np.float64)
+    out = np.empty((R.shape[0], N_SEGMENTS, 4, 3))
+    cones_kernel(R, t, SEGMENT_FRAME, np.ascontiguousarray(body.seg_axis * body.seg_length[:, None]),
+                 np.ascontiguousarray(body.seg_u), np.ascontiguousarray(body.seg_v), out)
     return out
 
 
