@@ -46,6 +46,7 @@ from typing import Callable, Iterable, Mapping
 
 import numpy as np
 
+from .._jit import njit
 from .dynamics import Dynamics
 from .resampling import scheme as resampling_scheme
 from .settings import ESTIMATES
@@ -133,6 +134,18 @@ def weighted_variance(poses, W) -> np.ndarray:
     return np.asarray(W, dtype=np.float64) @ (x - m) ** 2
 
 
+@njit
+def _ess_fraction(d, beta, P):
+    """ESS/P of W ∝ exp(β d): (Σ e)² / Σ e² / P with e = exp(β d) (serial; d ≤ 0, finite)."""
+    s1 = 0.0
+    s2 = 0.0
+    for i in range(d.shape[0]):
+        e = np.exp(beta * d[i])
+        s1 += e
+        s2 += e * e
+    return s1 * s1 / s2 / P
+
+
 def anneal_beta(loglik, survival: float, beta_max: float | None = None) -> float:
     """β such that ESS(W ∝ exp(β ℓ)) / P = survival, by bisection on log β.
 
@@ -155,8 +168,7 @@ def anneal_beta(loglik, survival: float, beta_max: float | None = None) -> float
         return 1.0 if beta_max is None else float(beta_max)
 
     def ess_fraction(beta):
-        e = np.exp(beta * d)
-        return e.sum() ** 2 / np.dot(e, e) / P
+        return _ess_fraction(d, float(beta), P)
 
     lo = BETA_FLOOR / spread
     gap = -d[d < 0].max()                             # smallest non-zero distance to the maximum
