@@ -267,3 +267,32 @@ def test_train_step_matches_reference_pipeline(gradient):
     naive.momentum_update(p_ref, v_ref, g, 30, 0.05, 0.01, 0.5, 1e-3)
     assert_params_close(p, p_ref, rtol=1e-12, atol=1e-13)
     assert abs(err - np.sum((X - st[2]) ** 2)) < 1e-9
+
+
+@pytest.mark.parametrize("K,labelled", [(1, False), (2, True), (3, False)])
+def test_gradients_merge_rows_of_equal_components(K, labelled):
+    """The merged history rows (k⁺ = k⁻) give the per-phase sums, with both kinds of window present."""
+    p, rng = random_model(K, 4, 6, 2, seed=11)
+    B = 50
+    X, Hh = rng.normal(size=(B, 4)), rng.normal(size=(B, 8))
+    labels = rng.integers(0, K, B) if labelled else np.full(B, -1)
+    st = tr.cd_statistics(p, X, Hh, labels, tr.draw_keys(rng, B), 2, 100.0)   # hot: k⁻ often ≠ k⁺
+    if K > 1:
+        assert 0 < np.sum(st.kpos == st.kneg) < B
+    g = tr.gradients(p, X, Hh, st, "exact")
+    want = naive.gradients(p, X, Hh, st.kpos, st.ppos, st.xneg, st.kneg, st.pneg, "exact")
+    assert_params_close(g, want, rtol=1e-12, atol=1e-12)
+
+
+def test_single_blas_thread_restores_the_count():
+    from fasttrack.models import params as pm
+    get, set_ = pm._openblas()
+    if get is None:
+        pytest.skip("no bundled OpenBLAS")
+    n = get()
+    a = np.random.default_rng(0).normal(size=(300, 300))
+    with pm.single_blas_thread():
+        assert get() == 1
+        inside = a @ a
+    assert get() == n
+    np.testing.assert_allclose(inside, a @ a, rtol=1e-12, atol=1e-12)

@@ -135,27 +135,31 @@ def fill_step_uniforms(keys, steps, H, uq, uh):
 def exp_neg_abs(a, lo, hi, e):
     """e[i] = exp(−|a[i]|) for i in [lo, hi), the argument clamped at EXP_FLOOR (vectorisable, ≤ 2 ulp)."""
     c2, c3, c4, c5, c6 = EXP_COEF[2], EXP_COEF[3], EXP_COEF[4], EXP_COEF[5], EXP_COEF[6]
-    for i in range(lo, hi):
-        x = -abs(a[i])
+    av = a[lo:hi]                                          # views indexed from 0: no wrap-around checks
+    ev = e[lo:hi]
+    for i in range(hi - lo):
+        x = -abs(av[i])
         if x < EXP_FLOOR:
             x = EXP_FLOOR
         n = np.floor(x * EXP_INV_STEP + 0.5)              # n ≤ 0: exp(x) = 2^(n/32) · exp(r)
         r = (x - n * EXP_STEP_HI) - n * EXP_STEP_LO        # |r| ≤ ln2/64
         p = 1.0 + r * (1.0 + r * (c2 + r * (c3 + r * (c4 + r * (c5 + r * c6)))))
-        e[i] = EXP_TABLE[int(-n)] * p
+        ev[i] = EXP_TABLE[np.uint64(-n)] * p
 
 
 @njit
 def exp_neg_abs32(a, lo, hi, e):
     """float32 twin of :func:`exp_neg_abs` (relative error ≤ 2 float32 ulp, clamped at EXP32_FLOOR)."""
-    for i in range(lo, hi):
-        x = -abs(a[i])
+    av = a[lo:hi]
+    ev = e[lo:hi]
+    for i in range(hi - lo):
+        x = -abs(av[i])
         if x < EXP32_FLOOR:
             x = EXP32_FLOOR
         n = np.floor(x * EXP32_INV_STEP + EXP32_HALF)
         r = (x - n * EXP32_STEP_HI) - n * EXP32_STEP_LO
         p = EXP32_ONE + r * (EXP32_ONE + r * (EXP32_C2 + r * EXP32_C3))
-        e[i] = EXP32_TABLE[int(-n)] * p
+        ev[i] = EXP32_TABLE[np.uint32(-n)] * p
 
 
 @njit
@@ -169,37 +173,42 @@ def exp_neg_abs_auto(a, lo, hi, e):
 
 @njit
 def softplus_sum(a, e, lo, hi):
-    """Σ_{i∈[lo,hi)} softplus(a_i) = Σ max(a_i, 0) + log Π (1 + e_i), e = exp(−|a|) (4 partial sums)."""
-    s0 = 0.0
-    s1 = 0.0
-    s2 = 0.0
-    s3 = 0.0
+    """Σ_{i∈[lo,hi)} softplus(a_i) = Σ max(a_i, 0) + log Π (1 + e_i), e = exp(−|a|) (8 partial sums and
+    products over 0-based views in ``range`` loops, so LLVM drops Numba's negative-index checks)."""
+    s0 = s1 = s2 = s3 = s4 = s5 = s6 = s7 = 0.0
     logp = 0.0
-    b0 = lo
-    while b0 < hi:
+    for b0 in range(lo, hi, PROD_BLOCK):
         b1 = min(b0 + PROD_BLOCK, hi)
-        p0 = 1.0
-        p1 = 1.0
-        p2 = 1.0
-        p3 = 1.0
-        i = b0
-        while i + 4 <= b1:
-            s0 += max(a[i], 0.0)
-            s1 += max(a[i + 1], 0.0)
-            s2 += max(a[i + 2], 0.0)
-            s3 += max(a[i + 3], 0.0)
-            p0 *= 1.0 + e[i]
-            p1 *= 1.0 + e[i + 1]
-            p2 *= 1.0 + e[i + 2]
-            p3 *= 1.0 + e[i + 3]
-            i += 4
-        while i < b1:
-            s0 += max(a[i], 0.0)
-            p0 *= 1.0 + e[i]
-            i += 1
-        logp += math.log((p0 * p1) * (p2 * p3))
-        b0 = b1
-    return ((s0 + s1) + (s2 + s3)) + logp
+        av = a[b0:b1]
+        ev = e[b0:b1]
+        n8 = (b1 - b0) // 8
+        p0 = p1 = p2 = p3 = p4 = p5 = p6 = p7 = 1.0
+        for t in range(n8):
+            i = 8 * t
+            x0, x1, x2, x3 = av[i], av[i + 1], av[i + 2], av[i + 3]
+            x4, x5, x6, x7 = av[i + 4], av[i + 5], av[i + 6], av[i + 7]
+            s0 += x0 if x0 > 0.0 else 0.0
+            s1 += x1 if x1 > 0.0 else 0.0
+            s2 += x2 if x2 > 0.0 else 0.0
+            s3 += x3 if x3 > 0.0 else 0.0
+            s4 += x4 if x4 > 0.0 else 0.0
+            s5 += x5 if x5 > 0.0 else 0.0
+            s6 += x6 if x6 > 0.0 else 0.0
+            s7 += x7 if x7 > 0.0 else 0.0
+            p0 *= 1.0 + ev[i]
+            p1 *= 1.0 + ev[i + 1]
+            p2 *= 1.0 + ev[i + 2]
+            p3 *= 1.0 + ev[i + 3]
+            p4 *= 1.0 + ev[i + 4]
+            p5 *= 1.0 + ev[i + 5]
+            p6 *= 1.0 + ev[i + 6]
+            p7 *= 1.0 + ev[i + 7]
+        for i in range(8 * n8, b1 - b0):
+            x0 = av[i]
+            s0 += x0 if x0 > 0.0 else 0.0
+            p0 *= 1.0 + ev[i]
+        logp += math.log(((p0 * p1) * (p2 * p3)) * ((p4 * p5) * (p6 * p7)))
+    return (((s0 + s1) + (s2 + s3)) + ((s4 + s5) + (s6 + s7))) + logp
 
 
 @njit
@@ -236,22 +245,23 @@ def half_sq_dist(x, c):
 def hidden_input(x, dhat_k, W_k, a, off):
     """a[off:off+H] = x W_k + d̂_k: axpys over the rows of W_k, eight rows per pass (vectorised along H)."""
     D, H = W_k.shape
+    av = a[off:off + H]                    # 0-based view: no negative-index checks in the loops
     for j in range(H):
-        a[off + j] = dhat_k[j]
+        av[j] = dhat_k[j]
     i = 0
     while i + 8 <= D:
         x0, x1, x2, x3, x4, x5, x6, x7 = x[i], x[i + 1], x[i + 2], x[i + 3], x[i + 4], x[i + 5], x[i + 6], x[i + 7]
         w0, w1, w2, w3, w4, w5, w6, w7 = W_k[i], W_k[i + 1], W_k[i + 2], W_k[i + 3], W_k[i + 4], W_k[i + 5], \
             W_k[i + 6], W_k[i + 7]
         for j in range(H):
-            a[off + j] += (((x0 * w0[j] + x1 * w1[j]) + (x2 * w2[j] + x3 * w3[j]))
-                           + ((x4 * w4[j] + x5 * w5[j]) + (x6 * w6[j] + x7 * w7[j])))
+            av[j] += (((x0 * w0[j] + x1 * w1[j]) + (x2 * w2[j] + x3 * w3[j]))
+                      + ((x4 * w4[j] + x5 * w5[j]) + (x6 * w6[j] + x7 * w7[j])))
         i += 8
     while i < D:
         xi = x[i]
         w = W_k[i]
         for j in range(H):
-            a[off + j] += xi * w[j]
+            av[j] += xi * w[j]
         i += 1
 
 
@@ -293,9 +303,11 @@ def draw_component(F, tau, u):
 @njit
 def hidden_probs(a, e, off, H, prob):
     """prob[j] = σ(a[off+j]) from e = exp(−|a|)."""
+    av = a[off:off + H]
+    ev = e[off:off + H]
     for j in range(H):
-        num = 1.0 if a[off + j] >= 0.0 else e[off + j]
-        prob[j] = num / (1.0 + e[off + j])
+        num = 1.0 if av[j] >= 0.0 else ev[j]
+        prob[j] = num / (1.0 + ev[j])
 
 
 @njit
@@ -320,9 +332,11 @@ def sample_hidden_from(a, e, off, H, key, c0, idx):
     """:func:`sample_hidden` with σ(a[off+j]) = num/(1 + e) from e = exp(−|a|), compared as
     u·(1 + e) < num (no division); the draws go to idx first (a vectorisable pass), then idx is
     compacted in place to the active units. Returns their number."""
+    av = a[off:off + H]
+    ev = e[off:off + H]
     for j in range(H):
-        num = 1.0 if a[off + j] >= 0.0 else e[off + j]
-        idx[j] = 1 if uniform(key, c0 + j) * (1.0 + e[off + j]) < num else 0
+        num = 1.0 if av[j] >= 0.0 else ev[j]
+        idx[j] = 1 if uniform(key, c0 + j) * (1.0 + ev[j]) < num else 0
     n = 0
     for j in range(H):
         f = idx[j]
@@ -364,9 +378,9 @@ def hidden_inputs_block(xs, nb, dhat, W, a):
         off = k * H
         for q in range(nb):
             dq = dhat[q, k]
-            aq = a[q]
+            aq = a[q, off:off + H]         # 0-based views: no negative-index checks in the loops
             for j in range(H):
-                aq[off + j] = dq[j]
+                aq[j] = dq[j]
         i = 0
         while i + 8 <= D:
             Wk = W[k]
@@ -376,18 +390,18 @@ def hidden_inputs_block(xs, nb, dhat, W, a):
                 xq = xs[q]
                 x0, x1, x2, x3 = xq[i], xq[i + 1], xq[i + 2], xq[i + 3]
                 x4, x5, x6, x7 = xq[i + 4], xq[i + 5], xq[i + 6], xq[i + 7]
-                aq = a[q]
+                aq = a[q, off:off + H]
                 for j in range(H):
-                    aq[off + j] += (((x0 * w0[j] + x1 * w1[j]) + (x2 * w2[j] + x3 * w3[j]))
-                                    + ((x4 * w4[j] + x5 * w5[j]) + (x6 * w6[j] + x7 * w7[j])))
+                    aq[j] += (((x0 * w0[j] + x1 * w1[j]) + (x2 * w2[j] + x3 * w3[j]))
+                              + ((x4 * w4[j] + x5 * w5[j]) + (x6 * w6[j] + x7 * w7[j])))
             i += 8
         while i < D:
             w = W[k, i]
             for q in range(nb):
                 xi = xs[q, i]
-                aq = a[q]
+                aq = a[q, off:off + H]
                 for j in range(H):
-                    aq[off + j] += xi * w[j]
+                    aq[j] += xi * w[j]
             i += 1
 
 

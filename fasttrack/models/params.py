@@ -13,6 +13,10 @@ The history h (N·D,) lists the past frames newest first: ``h[n·D:(n+1)·D] = x
 """
 from __future__ import annotations
 
+import contextlib
+import ctypes
+import glob
+import os
 from dataclasses import dataclass
 
 import numpy as np
@@ -104,3 +108,58 @@ def init_params(components: int, dim: int, hidden: int, order: int, rng: np.rand
                   A=scale * rng.standard_normal((K, N * D, D)),
                   B=scale * rng.standard_normal((K, N * D, H)),
                   C=np.zeros((K, D)), Dh=np.zeros((K, H)))
+
+
+# ----------------------------------------------------------------------------------------------
+# BLAS threads
+# ----------------------------------------------------------------------------------------------
+
+#: (get, set) of the OpenBLAS bundled with NumPy, found once; (None, None) if there is none
+_OPENBLAS = None
+#: symbol names of OpenBLAS's thread-count functions (NumPy's scipy-openblas64 build, then plain OpenBLAS)
+_OPENBLAS_SYMBOLS = (("scipy_openblas_get_num_threads64_", "scipy_openblas_set_num_threads64_"),
+                     ("openblas_get_num_threads64_", "openblas_set_num_threads64_"),
+                     ("openblas_get_num_threads", "openblas_set_num_threads"))
+
+
+def _openblas():
+    global _OPENBLAS
+    if _OPENBLAS is None:
+        _OPENBLAS = (None, None)
+        libs = os.path.join(os.path.dirname(np.__file__), os.pardir, "numpy.libs")
+        for path in sorted(glob.glob(os.path.join(libs, "*openblas*"))):
+            try:
+                lib = ctypes.CDLL(path)          # already loaded by NumPy: the same instance
+            except OSError:
+                continue
+            for get, set_ in _OPENBLAS_SYMBOLS:
+                if hasattr(lib, get) and hasattr(lib, set_):
+                    g, s = getattr(lib, get), getattr(lib, set_)
+                    g.restype, g.argtypes = ctypes.c_int, []
+                    s.restype, s.argtypes = None, [ctypes.c_int]
+                    _OPENBLAS = (g, s)
+                    return _OPENBLAS
+    return _OPENBLAS
+
+
+@contextlib.contextmanager
+def single_blas_thread():
+    """Run NumPy's GEMMs on one OpenBLAS thread inside the block (restored after).
+
+    The model's GEMMs are small (≤ 1000 × 240 × 1400) and sit next to Numba parallel regions:
+    threaded, OpenBLAS's workers spin for a while after each call and, on 2 cores, starve the
+    Numba workers (K = 1, N = 6 training ran 5–10× slower). A no-op without a bundled OpenBLAS.
+    """
+    get, set_ = _openblas()
+    if get is None:
+        yield
+        return
+    n = get()
+    if n <= 1:
+        yield
+        return
+    set_(1)
+    try:
+        yield
+    finally:
+        set_(n)

@@ -25,7 +25,7 @@ from numba import prange
 from .._jit import pjit
 from ..errors import InputError
 from . import kernels as kn
-from .params import Params
+from .params import Params, single_blas_thread
 
 
 @pjit
@@ -93,7 +93,8 @@ def predict_keys(model, hist_z, G: int, tau: float, keys, precision: str = "floa
     if keys.shape != (P,):
         raise ValueError(f"predict_keys: keys must have shape ({P},), got {keys.shape}")
     dt = W.dtype
-    chat, dhat = params.history_terms(h)                 # float64 GEMMs, then the kernel's dtype
+    with single_blas_thread():                           # threaded, OpenBLAS starves the kernel's workers
+        chat, dhat = params.history_terms(h)             # float64 GEMMs, then the kernel's dtype
     chat, dhat = chat.astype(dt, copy=False), dhat.astype(dt, copy=False)
     x0 = np.ascontiguousarray(h[:, :params.D], dtype=dt)
     x = np.empty((P, params.D), dt)

@@ -46,7 +46,7 @@ from scipy.special import expit
 from .._jit import njit, pjit
 from ..errors import InputError, RunError
 from . import kernels as kn
-from .params import DECAYED, NAMES, Params, init_params
+from .params import DECAYED, NAMES, Params, init_params, single_blas_thread
 from .settings import ModelSettings
 
 KERNELS = ("fused", "blas")
@@ -220,30 +220,47 @@ def cd_statistics(params: Params, X, Hh, labels, keys, cd_steps: int, tau: float
 
 
 def gradients(params: Params, X, Hh, st: CDStats, gradient: str = "exact") -> Params:
-    """Positive minus negative statistics summed per component (GEMMs over the rows of each component)."""
+    """Positive minus negative statistics summed per component (GEMMs over the rows of each component).
+
+    W needs both phases' visibles; B, Dh, C and A multiply the history (or 1), which both phases of a
+    window share, so a window with k⁺ = k⁻ adds one merged row (p⁺ − p⁻, r⁺ − r⁻) to them instead of
+    two (every window for K = 1: half the history GEMMs).
+    """
     B = X.shape[0]
     K = params.K
     rows = np.arange(B)
-    Y = np.concatenate([X, st.xneg])                       # visible of both phases
-    P = np.concatenate([st.ppos, -st.pneg])                # signed hidden probabilities
-    Hs = np.concatenate([Hh, Hh])
     if gradient == "exact":
-        R = np.concatenate([X - st.chat[rows, st.kpos], -(st.xneg - st.chat[rows, st.kneg])])
+        Rp, Rn = X - st.chat[rows, st.kpos], st.xneg - st.chat[rows, st.kneg]
     elif gradient == "code":
-        R = np.concatenate([X, -st.xneg])
+        Rp, Rn = X, st.xneg
     else:
         raise ValueError(f"gradients: gradient must be 'exact' or 'code', got {gradient!r}")
     g = params.zeros_like()
     if K == 1:
-        groups = [(0, slice(None))]
-    else:
-        comp = np.concatenate([st.kpos, st.kneg])
+        Pm, Rm = st.ppos - st.pneg, Rp - Rn
+        g.W[0] = X.T @ st.ppos - st.xneg.T @ st.pneg
+        g.B[0] = Hh.T @ Pm
+        g.Dh[0] = Pm.sum(axis=0)
+        g.C[0] = Rm.sum(axis=0)
+        g.A[0] = Hh.T @ Rm
+        return g
+    Y = np.concatenate([X, st.xneg])                       # visible of both phases
+    P = np.concatenate([st.ppos, -st.pneg])                # signed hidden probabilities
+    same = st.kpos == st.kneg                              # history rows: merged where k⁺ = k⁻
+    other = np.flatnonzero(~same)
+    Ph = np.concatenate([np.where(same[:, None], st.ppos - st.pneg, st.ppos), -st.pneg[other]])
+    Rh = np.concatenate([np.where(same[:, None], Rp - Rn, Rp), -Rn[other]])
+    Hs = np.concatenate([Hh, Hh[other]])
+
+    def groups(comp):
         order = np.argsort(comp, kind="stable")
         bounds = np.searchsorted(comp[order], np.arange(K + 1))
-        groups = [(k, order[bounds[k]:bounds[k + 1]]) for k in range(K) if bounds[k + 1] > bounds[k]]
-    for k, sel in groups:
-        y, p, h, r = Y[sel], P[sel], Hs[sel], R[sel]
-        g.W[k] = y.T @ p
+        return [(k, order[bounds[k]:bounds[k + 1]]) for k in range(K) if bounds[k + 1] > bounds[k]]
+
+    for k, sel in groups(np.concatenate([st.kpos, st.kneg])):
+        g.W[k] = Y[sel].T @ P[sel]
+    for k, sel in groups(np.concatenate([st.kpos, st.kneg[other]])):
+        h, p, r = Hs[sel], Ph[sel], Rh[sel]
         g.B[k] = h.T @ p
         g.Dh[k] = p.sum(axis=0)
         g.C[k] = r.sum(axis=0)
@@ -281,9 +298,10 @@ def train_step(params: Params, velocity: Params, X, Hh, labels, rng, s: ModelSet
     keys = draw_keys(rng, X.shape[0])
     if s.history_noise > 0:
         Hh = Hh + s.history_noise * rng.standard_normal(Hh.shape)
-    st = cd_statistics(params, X, Hh, labels, keys, s.cd_steps, s.tau, s.kernel, Wt=Wt)
-    g = gradients(params, X, Hh, st, s.gradient)
-    apply_update(params, velocity, g, X.shape[0], s.lr, s.lr_A, momentum, s.weight_decay)
+    with single_blas_thread():           # threaded OpenBLAS starves the fused kernel's workers
+        st = cd_statistics(params, X, Hh, labels, keys, s.cd_steps, s.tau, s.kernel, Wt=Wt)
+        g = gradients(params, X, Hh, st, s.gradient)
+        apply_update(params, velocity, g, X.shape[0], s.lr, s.lr_A, momentum, s.weight_decay)
     return st.recon_error(X)
 
 
