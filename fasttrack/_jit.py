@@ -3,7 +3,9 @@
 Every kernel in fasttrack is declared through :func:`njit` or :func:`pjit` so
 that on-disk caching and the (absent) fastmath policy are decided here once.
 
-* ``FASTTRACK_NUMBA_CACHE=0`` turns off ``cache=True`` (default on).
+* ``FASTTRACK_NUMBA_CACHE=0`` turns off ``cache=True`` (default on). Numba keys a cached
+  kernel on its own file only: after editing a helper in another module, delete the
+  ``__pycache__/*.nbi``/``*.nbc`` files or develop with the cache off (a fresh install is always clean).
 * No kernel uses ``fastmath``: log-weights may be ``-inf`` and NaN checks must
   keep their meaning.
 """
