@@ -72,3 +72,14 @@ def test_unknown_method_is_a_one_line_error(tiny_run, capsys):
     assert main(["track", str(TINY), "--output", str(tiny_run), "--method", "crbn"]) == 2
     err = capsys.readouterr().err
     assert "no method named 'crbn'" in err and err.count("\n") == 1
+
+
+def test_changed_settings_rerun_stale_jobs(tiny_run):
+    jobs = sorted((tiny_run / "jobs").glob("*.h5"))
+    mtimes = [p.stat().st_mtime_ns for p in jobs]
+    assert main(["run", str(TINY), "--output", str(tiny_run), "--frames", "6", "--particles", "32"]) == 0
+    assert all(p.stat().st_mtime_ns != m for p, m in zip(jobs, mtimes))
+    cfg = load_config(TINY, {"output": str(tiny_run), "tracker": {"frames": 6, "particles": 32}})
+    assert all(runner.job_is_current(cfg, j) for j in runner.plan_jobs(cfg))
+    cfg_old = load_config(TINY, {"output": str(tiny_run), "tracker": {"frames": 6}})
+    assert not any(runner.job_is_current(cfg_old, j) for j in runner.plan_jobs(cfg_old))

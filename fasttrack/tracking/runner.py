@@ -96,6 +96,27 @@ def job_path(cfg, job: Job) -> Path:
     return Path(cfg.output) / "jobs" / f"{job.key}.h5"
 
 
+def job_stamp(cfg, job: Job) -> str:
+    """Stamp of everything a job's result depends on (method, prior, tracker, likelihood, observations, take)."""
+    method = method_by_name(cfg, job.method)
+    ms = model_settings(cfg, method) if method.dynamics == "model" and method.model_file is None else None
+    take = take_stamp(cfg) if not getattr(cfg.data, "take", None) else str(cfg.data.take)
+    return stamp(method, ms, cfg.data.train if ms is not None else None, cfg.tracker, cfg.likelihood, cfg.observe,
+                 take, cfg.seed, job.seed, job.cameras)
+
+
+def job_is_current(cfg, job: Job) -> bool:
+    """True iff the job's file exists and was made with the settings the config gives now."""
+    path = job_path(cfg, job)
+    if not path.exists():
+        return False
+    try:
+        with h5py.File(path, "r") as f:
+            return f.attrs.get("stamp") == job_stamp(cfg, job)
+    except OSError:
+        return False
+
+
 # ----------------------------------------------------------------------------------------------
 # prepare: models, take, observations
 # ----------------------------------------------------------------------------------------------
@@ -388,7 +409,7 @@ def run_job(cfg, job: Job, threads: int = 0, progress=log) -> Path:
     from ..body.kinematics import pose_markers
     from ..evaluation.metrics import marker_errors
     out = job_path(cfg, job)
-    if out.exists():
+    if job_is_current(cfg, job):
         return out
     set_threads(threads or cfg.tracker.threads or cfg.threads)
     method = method_by_name(cfg, job.method)
@@ -415,6 +436,7 @@ def run_job(cfg, job: Job, threads: int = 0, progress=log) -> Path:
             f.attrs[f"seconds_{k}"] = v
         f.attrs.update(method=job.method, seed=job.seed, cameras=list(job.cameras), key=job.key,
                        format=JOB_FORMAT, version=__version__, particles=cfg.tracker.particles,
+                       stamp=job_stamp(cfg, job),
                        config=dump_config(cfg))
     progress(f"  {job.key}: mean error {merr.mean():.1f} mm, {seconds['total']:.1f} s")
     return out
@@ -543,7 +565,8 @@ def write_overlays(cfg, take, groups, keys, frames, progress=log):
 
 
 def finished_jobs(cfg, jobs) -> list[Path]:
-    return [job_path(cfg, j) for j in jobs if job_path(cfg, j).exists()]
+    """Job files made with the current settings (stale ones are left out, and rerun by run/sweep)."""
+    return [job_path(cfg, j) for j in jobs if job_is_current(cfg, j)]
 
 
 def run_all(cfg, progress=log) -> Path:

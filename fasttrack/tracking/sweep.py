@@ -314,8 +314,10 @@ def run_sweep(config, *, workers: int | None = None, backend: str | None = None,
     paths = {j.key: job_path(cfg, j, mod) for j in jobs}
     if len(paths) != len(jobs):
         raise RunError(f"{config}: the runner planned two jobs with the same key; job keys must be unique")
-    todo = [j for j in jobs if not paths[j.key].exists()]
-    result = SweepResult(total=len(jobs), skipped=[j.key for j in jobs if paths[j.key].exists()])
+    current = getattr(mod, "job_is_current", None)
+    done = {j.key: (current(cfg, j) if current is not None else paths[j.key].exists()) for j in jobs}
+    todo = [j for j in jobs if not done[j.key]]
+    result = SweepResult(total=len(jobs), skipped=[j.key for j in jobs if done[j.key]])
 
     if todo:
         if backend == "loky":
