@@ -62,3 +62,5 @@ methods:
   - {name: crbm, dynamics: model}
   - {name: imcrbm2l, dynamics: model, model: {components: 2, labelled: true}}
   - {name: imcrbm10u, dynamics: model, model: {components: 10, epochs: 200}}
+  # the same labelled prior, tracked at its learning temperature (per-method test-time tau)
+  - {name: imcrbm2l_t100, dynamics: model, model: {components: 2, labelled: true}, tau: 100.0}
