@@ -14,11 +14,11 @@ Throughput is poses/s and segments/s (= 15 × poses/s); the ratio is NumPy time 
 """
 from __future__ import annotations
 
-import time
 
 import numba
 import numpy as np
 
+from . import median_seconds
 from .._jit import set_threads
 from ..body.kinematics import (COLLISION_PAIRS, collision_min_distance, cones, fk_reference, forward_kinematics,
                                pose_cones, validity, validity_kernel)
@@ -26,13 +26,7 @@ from ..body.model import DOF_LOWER, DOF_UPPER, N_DOF, N_SEGMENTS, ROOT_XY, ROOT_
 
 
 def _median_s(fn, repeats: int) -> float:
-    fn()                                        # warm-up (compilation, caches)
-    ts = []
-    for _ in range(repeats):
-        t0 = time.perf_counter()
-        fn()
-        ts.append(time.perf_counter() - t0)
-    return float(np.median(ts))
+    return median_seconds(fn, repeats)
 
 
 def bench_poses(rng: np.random.Generator, P: int) -> np.ndarray:

@@ -7,12 +7,12 @@ process. The scene is synthetic: a textured background, a coloured actor-like po
 """
 from __future__ import annotations
 
-import time
 from dataclasses import replace
 
 import cv2
 import numpy as np
 
+from . import median_seconds
 from ..vision.background import BackgroundModel, classify_reference, clean_mask
 from ..vision.camera import look_at
 from ..vision.observe import downscale_mask, edge_map, observe_frame, truncated_distance
@@ -20,13 +20,7 @@ from ..vision.settings import ObserveSettings
 
 
 def _median_ms(fn, repeats: int) -> float:
-    fn()                                        # warm-up (compilation, caches)
-    ts = []
-    for _ in range(repeats):
-        t0 = time.perf_counter()
-        fn()
-        ts.append(time.perf_counter() - t0)
-    return 1e3 * float(np.median(ts))
+    return 1e3 * median_seconds(fn, repeats)
 
 
 def synthetic_scene(rng: np.random.Generator, width: int = 640, height: int = 480, grey: bool = False,

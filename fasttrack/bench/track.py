@@ -40,7 +40,6 @@ def _random_model(K: int, order: int, rng):
 
 
 def _time_filter(filt, loglik, x, P, frames, rng, timer):
-    from ..tracking.filters import Particles  # noqa: F401  (kept for readers of the protocol)
     particles = filt.start(np.stack([x, x]), P, rng)
     particles, _ = filt.step(particles, loglik, rng)          # warm-up / compile
     for k in timer:

@@ -16,7 +16,7 @@ from numba import prange
 from .._jit import njit, pjit
 from ..errors import InputError
 from .model import (DOF_AXIS, DOF_LOWER, DOF_UPPER, FRAME_DOF_COUNT, FRAME_DOF_START, FRAME_PARENT,
-                    MARKER_FRAME, N_DOF, N_FRAMES, N_MARKERS, N_SEGMENTS, SEGMENT_FRAME, SEGMENT_INDEX,
+                    MARKER_FRAME, N_DOF, N_FRAMES, N_SEGMENTS, SEGMENT_FRAME, SEGMENT_INDEX,
                     BodyShape)
 
 

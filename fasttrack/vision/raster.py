@@ -159,7 +159,6 @@ def count_bits(bits, fbits, r0, r1, w0, w1):
 @njit
 def bits_to_mask(bits, r0, r1, mask):
     """mask[y, x] = 1 where bit x of row y is set (rows [r0, r1)); clears the bitmap rows."""
-    W = mask.shape[1]
     for ry in range(r0, r1):
         for w in range(bits.shape[1]):
             s = bits[ry, w]
