@@ -12,7 +12,6 @@ from __future__ import annotations
 import json
 import os
 import time
-from dataclasses import dataclass
 from pathlib import Path
 
 import h5py
@@ -24,15 +23,7 @@ METHODS = ("baseline", "crbm")
 CAMERAS = ("C1", "C2")
 
 
-@dataclass(frozen=True)
-class Job:
-    method: str
-    seed: int
-    cameras: tuple[str, ...]
-
-    @property
-    def key(self) -> str:
-        return f"{self.method}__{'-'.join(self.cameras)}__s{self.seed}"
+from fasttrack.tracking.runner import Job  # the real job key: the sweep must see the same
 
 
 def plan_jobs(cfg) -> list[Job]:

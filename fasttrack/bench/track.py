@@ -53,12 +53,11 @@ def _time_filter(filt, loglik, x, P, frames, rng, timer):
 
 
 def run(args) -> None:
-    from ..body.kinematics import cones, forward_kinematics, validity
     from ..tracking.dynamics import BaselineDynamics
     from ..tracking.filters import SIR, AnnealedPF
     from ..tracking.prior_dynamics import PriorDynamics
     from ..tracking.settings import DiffusionSettings
-    from ..vision.likelihood import log_likelihood
+    from ..vision.likelihood import pose_log_likelihood
     from ..vision.settings import LikelihoodSettings
     quick = getattr(args, "quick", False)
     P = 200 if quick else 1000
@@ -66,14 +65,11 @@ def run(args) -> None:
     rng = np.random.default_rng(0)
     body, x, obs = _setup(P, 4, 0.5)
     settings = LikelihoodSettings()
-    radii = np.ascontiguousarray(body.radii)
     stage = {"predict": [], "likelihood": []}
 
     def loglik(poses):
         t0 = time.perf_counter()
-        R, t = forward_kinematics(poses, body)
-        c = cones(R, t, body)
-        out = log_likelihood(c, radii, validity(poses, body, c), obs, settings)
+        out = pose_log_likelihood(poses, body, obs, settings)
         stage["likelihood"].append(time.perf_counter() - t0)
         return out
 

@@ -311,6 +311,17 @@ def hidden_probs(a, e, off, H, prob):
 
 
 @njit
+def compact_active(idx, H):
+    """idx[:H] holds 0/1 draws; rewrite idx[:n] as the indices of the 1s (in order) and return n."""
+    n = 0
+    for j in range(H):
+        f = idx[j]
+        idx[n] = j
+        n += f
+    return n
+
+
+@njit
 def sample_hidden(prob, key, c0, idx):
     """Draw z_j = [u[c0 + j] < prob[j]] and list the active units: idx[:n] = {j : z_j = 1}; returns n.
 
@@ -319,12 +330,7 @@ def sample_hidden(prob, key, c0, idx):
     H = prob.shape[0]
     for j in range(H):
         idx[j] = 1 if uniform(key, c0 + j) < prob[j] else 0
-    n = 0
-    for j in range(H):
-        f = idx[j]
-        idx[n] = j
-        n += f
-    return n
+    return compact_active(idx, H)
 
 
 @njit
@@ -337,12 +343,7 @@ def sample_hidden_from(a, e, off, H, key, c0, idx):
     for j in range(H):
         num = 1.0 if av[j] >= 0.0 else ev[j]
         idx[j] = 1 if uniform(key, c0 + j) * (1.0 + ev[j]) < num else 0
-    n = 0
-    for j in range(H):
-        f = idx[j]
-        idx[n] = j
-        n += f
-    return n
+    return compact_active(idx, H)
 
 
 @njit

@@ -345,8 +345,7 @@ def track(cfg, method: MethodSpec, models: tuple, observations: StoredObservatio
     Returns a dict of per-frame arrays (estimates (T',40), ess, posterior (T',K), frame index)
     and the stage timings.
     """
-    from ..body.kinematics import cones, forward_kinematics, validity
-    from ..vision.likelihood import log_likelihood
+    from ..vision.likelihood import pose_log_likelihood
     from .filters import make_filter, run_filter, weighted_counts
     timer = Timer()
     dyn = make_dynamics(cfg, method, models)
@@ -359,7 +358,6 @@ def track(cfg, method: MethodSpec, models: tuple, observations: StoredObservatio
         T = min(T, int(frames))
     if T < 3:
         raise InputError(f"{cfg.name}: the take has {T} frames; tracking needs at least 3")
-    radii = np.ascontiguousarray(body.radii)
     lik_settings = cfg.likelihood
 
     def loglik_at(t):
@@ -367,10 +365,7 @@ def track(cfg, method: MethodSpec, models: tuple, observations: StoredObservatio
 
         def loglik(poses):
             t0 = time.perf_counter()
-            R, tt = forward_kinematics(poses, body)
-            c = cones(R, tt, body)
-            valid = validity(poses, body, c)
-            out = log_likelihood(c, radii, valid, obs, lik_settings)
+            out = pose_log_likelihood(poses, body, obs, lik_settings)
             timer.seconds["likelihood"] = timer.seconds.get("likelihood", 0.0) + time.perf_counter() - t0
             return out
         return loglik

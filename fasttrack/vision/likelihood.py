@@ -269,3 +269,11 @@ def likelihood_energies(cones, radii, valid, obs: FrameObservation,
                         settings: LikelihoodSettings) -> tuple[np.ndarray, np.ndarray]:
     """(log p (P,), energies (P, C, 3) = (E_sil, E_bi, E_edge)); every term computed, NaN where invalid."""
     return _run(cones, radii, valid, obs, settings, need_sil=True, need_edge=True)
+
+
+def pose_log_likelihood(poses, body, obs: FrameObservation, settings: LikelihoodSettings) -> np.ndarray:
+    """log p(y | x) (P,) of 40-D poses (P,40): FK → cones → validity → :func:`log_likelihood` (−inf if invalid)."""
+    from ..body.kinematics import cones, forward_kinematics, validity
+    R, t = forward_kinematics(poses, body)
+    c = cones(R, t, body)
+    return log_likelihood(c, body.radii, validity(poses, body, c), obs, settings)

@@ -191,6 +191,19 @@ def _load_item(hulls, nverts, n, hx, hy, V):
     return x0, x1
 
 
+@njit
+def union_bits(hx, hy, nv, V, W, H, yc, bits):
+    """OR the S polygons (vertices at hx/hy[s·V : s·V + nv[s]]) into ``bits``; returns their row range [r0, r1)."""
+    r0 = H
+    r1 = 0
+    for s in range(nv.shape[0]):
+        a, b = polygon_bits(hx, hy, s * V, nv[s], W, H, yc, bits)
+        if a < b:
+            r0 = min(r0, a)
+            r1 = max(r1, b)
+    return r0, r1
+
+
 @pjit
 def counts_kernel(hulls, nverts, W, H, fbits, f_count, out):
     """Union silhouettes of hulls (N,S,V,2) with nverts (N,S) → out (N,3) = (|S|, |S∧¬F|, |F∧¬S|)."""
@@ -203,13 +216,7 @@ def counts_kernel(hulls, nverts, W, H, fbits, f_count, out):
         yc = np.empty(V, dtype=np.int64)
         bits = np.zeros((H, fbits.shape[1]), dtype=np.uint64)
         x0, x1 = _load_item(hulls, nverts, n, hx, hy, V)
-        r0 = H
-        r1 = 0
-        for s in range(S):
-            a, b = polygon_bits(hx, hy, s * V, nverts[n, s], W, H, yc, bits)
-            if a < b:
-                r0 = min(r0, a)
-                r1 = max(r1, b)
+        r0, r1 = union_bits(hx, hy, nverts[n], V, W, H, yc, bits)
         w0, w1 = word_range(x0, x1, W)
         tot, sf = count_bits(bits, fbits, r0, r1, w0, w1)
         out[n, 0] = tot
@@ -231,13 +238,7 @@ def raster_kernel(hulls, nverts, masks):
         yc = np.empty(V, dtype=np.int64)
         bits = np.zeros((H, (W + 63) // 64), dtype=np.uint64)
         _load_item(hulls, nverts, n, hx, hy, V)
-        r0 = H
-        r1 = 0
-        for s in range(S):
-            a, b = polygon_bits(hx, hy, s * V, nverts[n, s], W, H, yc, bits)
-            if a < b:
-                r0 = min(r0, a)
-                r1 = max(r1, b)
+        r0, r1 = union_bits(hx, hy, nverts[n], V, W, H, yc, bits)
         bits_to_mask(bits, r0, r1, masks[n])
 
 
