@@ -9,7 +9,9 @@ from fasttrack._jit import pjit, set_threads
 from fasttrack.config import from_dict
 from fasttrack.errors import InputError
 from fasttrack.tracking.dynamics import BaselineDynamics, Dynamics
-from fasttrack.tracking.filters import (SIR, AnnealedPF, anneal_beta, make_filter, run_filter, take,
+from fasttrack.tracking.dynamics import gaussian_diffusion
+from fasttrack.tracking.filters import (ANNEAL_STAGES, SIR, AnnealedPF, _ess_fraction, _ess_fraction_approx,
+                                        anneal_beta, anneal_beta_reference, make_filter, run_filter, take,
                                         weighted_counts, weighted_mean, weighted_variance)
 from fasttrack.tracking.settings import TrackerSettings
 from fasttrack.tracking.weights import Weights
@@ -225,6 +227,68 @@ def test_anneal_beta_hits_the_survival_rate():
     assert anneal_beta([0.0, -1.0], 0.9) > 0              # ESS/P ≥ 0.5 for any β: the largest useful β
 
 
+def _beta_cases(rng):
+    """Log-likelihood vectors of many shapes: Gaussian, heavy-tailed, ties, −inf / NaN holes, tiny P."""
+    for trial in range(600):
+        P = int(rng.choice([2, 3, 17, 200, 1000]))
+        kind = trial % 6
+        scale = 10 ** rng.uniform(-3, 6)
+        if kind == 0:
+            ll = -0.5 * rng.standard_normal(P) ** 2 * scale
+        elif kind == 1:
+            ll = -rng.exponential(1.0, P) * scale
+        elif kind == 2:
+            ll = rng.normal(0, 1, P) * scale
+            ll[rng.random(P) < 0.3] = -np.inf
+        elif kind == 3:
+            ll = np.round(rng.normal(0, 3, P))                                  # ties
+        elif kind == 4:
+            ll = -rng.standard_normal(P) ** 2 * 1e4
+            ll[rng.random(P) < 0.5] = np.nan
+        else:
+            ll = -np.abs(rng.standard_cauchy(P)) * scale
+        yield ll, float(rng.choice([0.1, 0.5, 0.9])), (None if trial % 4 else 10 ** rng.uniform(-6, 3))
+
+
+def test_fast_anneal_beta_is_bit_identical_to_the_plain_bisection():
+    rng = np.random.default_rng(1)
+    n = 0
+    for ll, survival, beta_max in _beta_cases(rng):
+        a = anneal_beta(ll, survival, beta_max)
+        b = anneal_beta_reference(ll, survival, beta_max)
+        assert a == b, (ll[:5], survival, beta_max, a, b)
+        n += 1
+    assert n == 600
+    assert anneal_beta([0.0, np.inf, -1.0], 0.5) == anneal_beta_reference([0.0, np.inf, -1.0], 0.5) == 1.0
+
+
+def test_approximate_ess_is_within_its_error_bound():
+    rng = np.random.default_rng(2)
+    e = np.empty(1000)
+    for beta in (1e-6, 1e-2, 0.3, 3.0, 30.0, 700.0):
+        d = -rng.exponential(1.0, 1000) * 10 ** rng.uniform(-2, 2)
+        d[rng.integers(1000)] = 0.0
+        assert abs(_ess_fraction_approx(d, beta, 1000, e) - _ess_fraction(d, beta, 1000)) < 1e-9
+
+
+def test_diffusion_draws_the_same_numbers_as_the_plain_formula():
+    x = np.random.default_rng(0).normal(size=(50, 7))
+    std = np.linspace(0.1, 2.0, 7)
+    got = gaussian_diffusion(x, std, np.random.default_rng(5), scale=0.25)
+    want = x + (0.25 * std) * np.random.default_rng(5).standard_normal(x.shape)
+    np.testing.assert_array_equal(got, want)
+    assert got is not x and not np.shares_memory(got, x)
+
+
+def test_annealed_step_times_its_stages():
+    filt = AnnealedPF(BaselineDynamics(0.1), layers=3)
+    rng = np.random.default_rng(0)
+    p = filt.start(np.zeros(2), 40, rng)
+    for _ in range(2):
+        p, _ = filt.step(p, lambda x: -(x ** 2).sum(axis=1), rng)
+    assert tuple(filt.seconds) == ANNEAL_STAGES and all(v > 0 for v in filt.seconds.values())
+
+
 def test_annealed_filter_recovers_a_static_state():
     target = np.array([1.0, -2.0, 0.5])
     loglik = lambda poses: -0.5 * ((poses - target) ** 2).sum(axis=1) / 0.05 ** 2
@@ -295,3 +359,55 @@ def test_same_seed_same_result_at_1_and_2_threads(kind):
     c = run_filter(make_filter(s, BaselineDynamics(0.1)), np.zeros(4), 64, [_parallel_loglik] * 5,
                    np.random.default_rng(43))
     assert not np.array_equal(a.estimates, c.estimates)
+
+
+# ----------------------------------------------------------------------------------------------
+# the fused pose likelihood (fasttrack.tracking.scoring)
+# ----------------------------------------------------------------------------------------------
+
+def test_fused_kinematics_equals_fk_cones_validity():
+    from fasttrack.body.kinematics import cones, forward_kinematics, validity
+    from fasttrack.body.model import DOF_INDEX, body_from_lengths, rest_pose
+    from fasttrack.tracking.scoring import pose_cones_validity
+    body = body_from_lengths(1700.0)
+    rng = np.random.default_rng(4)
+    x = np.tile(rest_pose(body), (300, 1))
+    x[:, 3:] += rng.normal(0, 0.4, (300, 37))                  # many out of limits or colliding
+    x[:, :3] += rng.normal(0, 100, (300, 3))
+    x[0] = rest_pose(body)                                      # exact zeros
+    x[1, 5] = np.nan
+    x[2, 0] = np.inf                                            # root x is unbounded: inf passes the limits
+    x[3, DOF_INDEX["root_yaw"]] = -np.inf
+    R, t = forward_kinematics(x, body)
+    c0 = cones(R, t, body)
+    v0 = validity(x, body, c0) & np.isfinite(c0).all(axis=(1, 2, 3))
+    c1, v1 = pose_cones_validity(x, body)
+    assert 0.1 < v1.mean() < 0.9
+    np.testing.assert_array_equal(v1, v0)
+    np.testing.assert_array_equal(c1[v1].view(np.int64), c0[v1].view(np.int64))     # bit for bit
+    c2, v2 = pose_cones_validity(x, body, c1, v1)               # buffers are reused
+    assert c2 is c1 and v2 is v1
+    c3, v3 = pose_cones_validity(x, body, parallel=True)        # the parallel driver: the same numbers
+    np.testing.assert_array_equal(v3, v0)
+    np.testing.assert_array_equal(c3[v3].view(np.int64), c0[v3].view(np.int64))
+
+
+def test_fused_pose_likelihood_equals_the_vision_one():
+    from fasttrack.body.model import body_from_lengths, rest_pose
+    from fasttrack.tracking.scoring import PoseLikelihood, pose_log_likelihood
+    from fasttrack.vision.camera import look_at
+    from fasttrack.vision.likelihood import pose_log_likelihood as vision_pose_log_likelihood
+    from fasttrack.vision.naive import make_synthetic_observation
+    from fasttrack.vision.settings import LikelihoodSettings
+    body = body_from_lengths(1750.0)
+    x = rest_pose(body)
+    cams = [look_at("A", (3000, 0, 1800), (0, 0, 950), focal=700.0), look_at("B", (0, 3500, 1800), (0, 0, 950))]
+    obs = make_synthetic_observation(x, body, cams, scale=0.25)
+    poses = x + np.random.default_rng(0).normal(0, 0.15, (64, 40)) * np.r_[[300.0] * 3, [1.0] * 37]
+    st = LikelihoodSettings()
+    want = vision_pose_log_likelihood(poses, body, obs, st)
+    assert np.isfinite(want).any() and not np.isfinite(want).all()
+    np.testing.assert_array_equal(pose_log_likelihood(poses, body, obs, st), want)
+    lik = PoseLikelihood(body, st)
+    np.testing.assert_array_equal(lik.bind(obs)(poses), want)
+    assert lik.calls == 1 and lik.seconds["kinematics"] > 0 and lik.seconds["likelihood"] > 0

@@ -51,11 +51,12 @@ def test_rerun_reuses_everything(tiny_run, capsys):
     assert "reusing" in err and "training" not in err
 
 
-def test_same_seed_same_result_at_1_and_2_threads(tiny_run):
+@pytest.mark.parametrize("method, filt", [("crbm", "sir"), ("baseline", "annealed")])
+def test_same_seed_same_result_at_1_and_2_threads(tiny_run, method, filt):
     cfg = load_config(TINY, {"output": str(tiny_run)})
-    cfg = dataclasses.replace(cfg, tracker=dataclasses.replace(cfg.tracker, frames=5))
+    cfg = dataclasses.replace(cfg, tracker=dataclasses.replace(cfg.tracker, frames=5, filter=filt))
     take = runner.load_truth(runner.take_dir(cfg))
-    method = runner.method_by_name(cfg, "crbm")
+    method = runner.method_by_name(cfg, method)
     models = runner.method_models(cfg, method)
     results = []
     for threads in (1, 2):
@@ -83,3 +84,93 @@ def test_changed_settings_rerun_stale_jobs(tiny_run):
     assert all(runner.job_is_current(cfg, j) for j in runner.plan_jobs(cfg))
     cfg_old = load_config(TINY, {"output": str(tiny_run), "tracker": {"frames": 6}})
     assert not any(runner.job_is_current(cfg_old, j) for j in runner.plan_jobs(cfg_old))
+
+
+# ----------------------------------------------------------------------------------------------
+# tracker.init: a file of initial poses, a take without ground truth, the automatic search
+# ----------------------------------------------------------------------------------------------
+
+def _track(cfg, method="baseline", seed=3, frames=5, **kw):
+    take = runner.load_take(runner.take_dir(cfg))
+    obs = runner.StoredObservations(runner.observations_path(cfg), take.cameras, ("BW1", "BW2"))
+    try:
+        res, _ = runner.track(cfg, runner.method_by_name(cfg, method), runner.method_models(cfg, runner.method_by_name(cfg, method)),
+                              obs, take.poses, runner.take_body(cfg, take), seed=seed, frames=frames, **kw)
+    finally:
+        obs.close()
+    return res
+
+
+def test_init_file_of_the_true_poses_gives_the_truth_start(tiny_run, tmp_path):
+    cfg = load_config(TINY, {"output": str(tiny_run)})
+    take = runner.load_take(runner.take_dir(cfg))
+    ref = _track(cfg, "crbm")
+    np.save(tmp_path / "init.npy", take.poses[:5])            # extra rows are ignored: the first two start it
+    cfg_file = dataclasses.replace(cfg, tracker=dataclasses.replace(cfg.tracker, init=tmp_path / "init.npy"))
+    res = _track(cfg_file, "crbm")
+    np.testing.assert_array_equal(res["frames"], ref["frames"])
+    np.testing.assert_array_equal(res["estimates"], ref["estimates"])
+    np.testing.assert_array_equal(res["init_poses"], take.poses[:2])
+    np.save(tmp_path / "one.npy", take.poses[0])              # one pose: track from frame 1
+    res1 = _track(dataclasses.replace(cfg, tracker=dataclasses.replace(cfg.tracker, init=tmp_path / "one.npy")))
+    assert res1["frames"][0] == 1 and res1["estimates"].shape == (4, 40)
+    # the stamp follows the file's content; init: truth keeps the stamps of before the key existed
+    job = runner.plan_jobs(cfg)[0]
+    assert runner.job_stamp(cfg, job) != runner.job_stamp(cfg_file, job)
+    assert "init" not in runner.tracker_stamp_part(cfg.tracker)
+
+
+def _take_without_truth(tiny_run, dest):
+    import shutil
+    shutil.copytree(tiny_run / "take", dest, ignore=shutil.ignore_patterns("truth.h5*"))
+    return dest
+
+
+def test_take_without_ground_truth_tracks_and_reports(tiny_run, tmp_path, capsys):
+    take = runner.load_take(tiny_run / "take")
+    _take_without_truth(tiny_run, tmp_path / "mytake")
+    np.savetxt(tmp_path / "start.csv", take.poses[:2], delimiter=",", header=",".join(f"d{i}" for i in range(40)))
+    cfg_text = ("name: own\noutput: out\ndata: {take: mytake}\nobserve: {scale: 0.5}\n"
+                "tracker: {particles: 32, init: start.csv, frames: 5}\nevaluation: {runs: 1}\n"
+                "methods: [{name: baseline, dynamics: baseline}]\n")
+    (tmp_path / "own.yaml").write_text(cfg_text)
+    assert main(["run", str(tmp_path / "own.yaml")]) == 0
+    out = tmp_path / "out"
+    report = (out / "report.md").read_text()
+    assert "No ground truth" in report and "| baseline | 1 | 3 |" in report and "Sequence error" not in report
+    assert "Initial poses: file" in report and not (out / "errors.png").exists()
+    with h5py.File(out / "results.h5", "r") as f:
+        g = f["baseline__BW1-BW2__s0"]
+        assert g["estimates"].shape == (3, 40) and g["ess"].shape == (3,) and "errors" not in g
+        assert "truth_markers" not in f and not f.attrs["has_truth"]
+        assert np.all(np.isfinite(g["estimates"][()]))
+    assert (out / "overlay_baseline_BW1.avi").stat().st_size > 1000
+    # init: truth on such a take is a one-line error, before any tracking
+    (tmp_path / "own2.yaml").write_text(cfg_text.replace("init: start.csv", "init: truth"))
+    capsys.readouterr()
+    assert main(["run", str(tmp_path / "own2.yaml")]) == 2
+    lines = [ln for ln in capsys.readouterr().err.splitlines() if "error" in ln]
+    assert len(lines) == 1 and "tracker.init: truth" in lines[0] and "no truth.h5" in lines[0]
+
+
+def test_bad_init_file_is_a_one_line_error(tiny_run, tmp_path, capsys):
+    bad = np.zeros((1, 40))
+    bad[0, 31] = 5.0                                          # l_knee_y beyond its limit
+    np.save(tmp_path / "bad.npy", bad)
+    args = ["track", str(TINY), "--output", str(tiny_run), "--method", "baseline", "--init", str(tmp_path / "bad.npy")]
+    assert main(args) == 2
+    lines = [ln for ln in capsys.readouterr().err.splitlines() if "error" in ln]
+    assert len(lines) == 1 and "bad.npy" in lines[0] and "row 0, l_knee_y = 5 rad" in lines[0]
+    assert "joint limits" in lines[0] and "fix the pose" in lines[0]
+
+
+def test_search_init_places_the_body_on_the_take(tiny_run):
+    cfg = load_config(TINY, {"output": str(tiny_run), "tracker": {"init": "search", "particles": 48,
+                                                                  "search": {"rounds": 2}}})
+    take = runner.load_take(runner.take_dir(cfg))
+    res = _track(cfg, frames=4)
+    assert res["frames"][0] == 1 and np.isfinite(res["estimates"]).all()
+    x0 = res["init_poses"][0]
+    # two cameras at 160x120: the ground position is found; the heading may not be
+    assert np.linalg.norm(x0[:2] - take.poses[0, :2]) < 150.0, (x0[:2], take.poses[0, :2])
+    assert runner.tracker_stamp_part(cfg.tracker)["search"]["rounds"] == 2

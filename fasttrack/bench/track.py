@@ -1,17 +1,40 @@
 """``fasttrack bench track``: end-to-end tracking frames per second, split by stage.
 
 Set-up (synthetic, no files): the default 1750 mm body walking forward, 4 cameras around a
-3 × 4 m volume at 640×480 observed at half resolution (silhouettes rasterised from the true pose,
-edges from the mask), P = 1000 particles, G = 100 Gibbs steps, order 1, D = 40, H = 100 priors
-with random parameters (speed does not depend on what was learned). Per method it times whole SIR
-steps (prediction + likelihood + resampling) over several frames and reports the median frame
-time and its split; the annealed filter runs the Baseline dynamics with 5 layers.
+3 × 4 m volume at 640×480, observed at half or quarter resolution (silhouettes rasterised from the
+true pose, edges from the mask), P = 1000 particles (``--quick``: 200), G = 100 Gibbs steps, order 1,
+D = 40, H = 100 priors with random parameters (speed does not depend on what was learned).
+
+Rows: SIR with the Baseline, a CRBM and an imCRBM-10 at half resolution; the annealed filter
+(Baseline dynamics, 5 layers) at half and at quarter resolution, and at half resolution twice more:
+through the pre-fusion pipeline (three parallel FK / cones / validity kernels, the plain Python
+bisection for β, diffusion with temporaries) as the in-process reference of the speed-up
+("ratio"), and with the fused FK kernel forced parallel (at P = 1000 it runs serially, see
+fasttrack.tracking.scoring.PARALLEL_MIN_POSES).
+
+Columns (medians over the timed frames, ms per frame): the whole step; ``dynamics`` = prediction
+(propagate, and the per-layer diffusion noise of the annealed filter); ``kinem`` = FK + cones +
+validity; ``lik`` = the image likelihood kernel (:func:`fasttrack.vision.likelihood.log_likelihood`);
+``beta`` = β by bisection + tempered weights; ``resample`` = resampling, state copies, estimate;
+``rest`` = step − lik (everything that is not the image kernel); ``cpu1`` / ``cpu1rest`` = the
+smallest CPU time of a step / of its rest on one Numba thread (robust to other load on the machine).
+
+The quarter-resolution row uses :data:`QUARTER_LIKELIHOOD` on top of the default likelihood settings,
+overridden by the environment variable ``FASTTRACK_BENCH_LIKELIHOOD`` (a YAML mapping of
+``likelihood:`` keys, e.g. ``"{ellipse_samples: 6}"``); its label prints them.
 """
 from __future__ import annotations
 
+import os
 import time
 
+import numba
 import numpy as np
+
+#: likelihood settings of the quarter-resolution annealed row (keys of the ``likelihood:`` section)
+QUARTER_LIKELIHOOD: dict = {}
+#: environment variable with a YAML mapping that overrides QUARTER_LIKELIHOOD
+LIKELIHOOD_ENV = "FASTTRACK_BENCH_LIKELIHOOD"
 
 
 def _setup(P: int, cams: int, scale: float):
@@ -39,73 +62,213 @@ def _random_model(K: int, order: int, rng):
     return MotionModel(params, normalizer=norm)
 
 
-def _time_filter(filt, loglik, x, P, frames, rng, timer):
+def quarter_settings():
+    """LikelihoodSettings of the quarter-resolution row: defaults + QUARTER_LIKELIHOOD + $FASTTRACK_BENCH_LIKELIHOOD."""
+    import yaml
+
+    from ..config import from_dict, to_dict
+    from ..errors import InputError
+    from ..vision.settings import LikelihoodSettings
+    data = dict(QUARTER_LIKELIHOOD)
+    env = os.environ.get(LIKELIHOOD_ENV, "").strip()
+    if env:
+        extra = yaml.safe_load(env)
+        if not isinstance(extra, dict):
+            raise InputError(f"${LIKELIHOOD_ENV}: expected a YAML mapping of likelihood keys, got {env!r}")
+        data.update(extra)
+    base = to_dict(LikelihoodSettings())
+    return from_dict(LikelihoodSettings, {**base, **data}, file=f"${LIKELIHOOD_ENV}", keypath="likelihood")
+
+
+def settings_label(settings) -> str:
+    """M, K, d_max and every other field that differs from the defaults, e.g. ``M=8 K=5 d_max=6``."""
+    import dataclasses
+    default = type(settings)()
+    parts = [f"M={settings.ellipse_samples}", f"K={settings.edge_samples}", f"d_max={settings.d_max:g}"]
+    for f in dataclasses.fields(settings):
+        if f.name in ("ellipse_samples", "edge_samples", "d_max"):
+            continue
+        v = getattr(settings, f.name)
+        if v != getattr(default, f.name):
+            parts.append(f"{f.name}={v:g}" if isinstance(v, float) else f"{f.name}={v}")
+    return " ".join(parts)
+
+
+class _Timed:
+    """A dynamics whose propagate/diffuse wall time accumulates in ``seconds``."""
+
+    def __init__(self, dyn):
+        self.dyn = dyn
+        self.init = dyn.init
+        self.seconds = 0.0
+
+    def propagate(self, state, rng):
+        t0 = time.perf_counter()
+        out = self.dyn.propagate(state, rng)
+        self.seconds += time.perf_counter() - t0
+        return out
+
+    def diffuse(self, state, scale, rng):
+        t0 = time.perf_counter()
+        out = self.dyn.diffuse(state, scale, rng)
+        self.seconds += time.perf_counter() - t0
+        return out
+
+
+class _ReferenceBaseline:
+    """BaselineDynamics with the pre-optimisation diffusion x + (s·σ) ⊙ ε (same numbers, temporaries)."""
+
+    def __init__(self, std):
+        from ..tracking.dynamics import BaselineDynamics
+        self.base = BaselineDynamics(std)
+        self.std = self.base.std
+        self.init = self.base.init
+
+    def _diffuse(self, x, scale, rng):
+        return x + (scale * self.std) * rng.standard_normal(x.shape)
+
+    def propagate(self, state, rng):
+        return {**state, "poses": self._diffuse(state["poses"], 1.0, rng)}
+
+    def diffuse(self, state, scale, rng):
+        return {**state, "poses": self._diffuse(state["poses"], scale, rng)}
+
+
+class _ReferenceScorer:
+    """vision.likelihood.pose_log_likelihood (FK, cones, validity as three kernels) with the scorer's timers."""
+
+    def __init__(self, body, settings):
+        self.body = body
+        self.settings = settings
+        self.seconds = {"kinematics": 0.0, "likelihood": 0.0}
+        self.clock = time.perf_counter
+
+    def bind(self, obs):
+        from ..body.kinematics import cones, forward_kinematics, validity
+        from ..vision.likelihood import log_likelihood
+
+        def loglik(poses):
+            t0 = self.clock()
+            R, t = forward_kinematics(poses, self.body)
+            c = cones(R, t, self.body)
+            v = validity(poses, self.body, c)
+            t1 = self.clock()
+            out = log_likelihood(c, self.body.radii, v, obs, self.settings)
+            self.seconds["kinematics"] += t1 - t0
+            self.seconds["likelihood"] += self.clock() - t1
+            return out
+        return loglik
+
+
+def _stages(filt, scorer, timed) -> dict:
+    """The cumulative stage counters of a filter + scorer (+ timed dynamics for SIR)."""
+    s = {"kinem": scorer.seconds["kinematics"], "lik": scorer.seconds["likelihood"]}
+    if hasattr(filt, "seconds"):                     # annealed: the filter times its own stages
+        s.update(dynamics=filt.seconds["dynamics"], beta=filt.seconds["beta"], resample=filt.seconds["resample"])
+    else:
+        s.update(dynamics=timed.seconds, beta=0.0, resample=np.nan)
+    return s
+
+
+def _time_filter(filt, scorer, timed, obs, x, P, frames, rng) -> dict:
+    """Median ms per frame of the step and of each stage over ``frames`` steps, and the 1-thread CPU minimum."""
+    loglik = scorer.bind(obs)
     particles = filt.start(np.stack([x, x]), P, rng)
     particles, _ = filt.step(particles, loglik, rng)          # warm-up / compile
-    for k in timer:
-        timer[k] = []
-    times = []
+    rows = []
     for _ in range(frames):
+        a = _stages(filt, scorer, timed)
         t0 = time.perf_counter()
         particles, _ = filt.step(particles, loglik, rng)
-        times.append(time.perf_counter() - t0)
-    return float(np.median(times))
+        total = time.perf_counter() - t0
+        b = _stages(filt, scorer, timed)
+        row = {k: b[k] - a[k] for k in a}
+        row["total"] = total
+        rows.append(row)
+    out = {k: 1e3 * float(np.median([r[k] for r in rows])) for k in rows[0]}
+    out["rest"] = 1e3 * float(np.median([r["total"] - r["lik"] for r in rows]))
+    if not hasattr(filt, "seconds"):
+        out["resample"] = 1e3 * float(np.median([r["total"] - r["lik"] - r["kinem"] - r["dynamics"] for r in rows]))
+    before = numba.get_num_threads()
+    numba.set_num_threads(1)
+    scorer.clock = time.thread_time
+    try:
+        cpu, cpu_rest = [], []
+        for _ in range(max(3, frames)):
+            lik0 = scorer.seconds["likelihood"]
+            t0 = time.thread_time()
+            particles, _ = filt.step(particles, loglik, rng)
+            cpu.append(time.thread_time() - t0)
+            cpu_rest.append(cpu[-1] - (scorer.seconds["likelihood"] - lik0))
+    finally:
+        numba.set_num_threads(before)
+        scorer.clock = time.perf_counter
+    out["cpu1"] = 1e3 * min(cpu)
+    out["cpu1rest"] = 1e3 * min(cpu_rest)
+    return out
 
 
 def run(args) -> None:
     from ..tracking.dynamics import BaselineDynamics
-    from ..tracking.filters import SIR, AnnealedPF
+    from ..tracking.filters import SIR, AnnealedPF, anneal_beta_reference
     from ..tracking.prior_dynamics import PriorDynamics
+    from ..tracking.scoring import PoseLikelihood
     from ..tracking.settings import DiffusionSettings
-    from ..vision.likelihood import pose_log_likelihood
     from ..vision.settings import LikelihoodSettings
     quick = getattr(args, "quick", False)
     P = 200 if quick else 1000
-    frames = max(3, int(getattr(args, "repeats", 5)))
+    frames = max(3, int(getattr(args, "repeats", 5) or 5))
     rng = np.random.default_rng(0)
-    body, x, obs = _setup(P, 4, 0.5)
-    settings = LikelihoodSettings()
-    stage = {"predict": [], "likelihood": []}
-
-    def loglik(poses):
-        t0 = time.perf_counter()
-        out = pose_log_likelihood(poses, body, obs, settings)
-        stage["likelihood"].append(time.perf_counter() - t0)
-        return out
-
-    class Timed:
-        def __init__(self, dyn):
-            self.dyn = dyn
-            self.init = dyn.init
-
-        def propagate(self, state, rng):
-            t0 = time.perf_counter()
-            out = self.dyn.propagate(state, rng)
-            stage["predict"].append(time.perf_counter() - t0)
-            return out
-
-        def diffuse(self, state, scale, rng):
-            t0 = time.perf_counter()
-            out = self.dyn.diffuse(state, scale, rng)
-            stage["predict"].append(time.perf_counter() - t0)
-            return out
-
-    base = BaselineDynamics(DiffusionSettings().std())
+    body, x, obs_half = _setup(P, 4, 0.5)
+    _, _, obs_quarter = _setup(P, 4, 0.25)
+    half = LikelihoodSettings()
+    quarter = quarter_settings()
+    std = DiffusionSettings().std()
     prior_std = DiffusionSettings(position=2.0, angle=0.01).std()
-    methods = [("baseline (SIR)", lambda: SIR(Timed(base)))]
-    for K in (1, 10):
-        model = _random_model(K, 1, rng)
+
+    def sir(dyn):
+        t = _Timed(dyn)
+        return SIR(t), t
+
+    def annealed(dyn, reference=False):
+        f = AnnealedPF(dyn, layers=5)
+        if reference:
+            f._beta = anneal_beta_reference
+        return f, None
+
+    models = {K: _random_model(K, 1, rng) for K in ((1,) if quick else (1, 10))}
+    half_label = f"1/2 res {settings_label(half)}"
+    rows = [("baseline (SIR)", lambda: sir(BaselineDynamics(std)), PoseLikelihood, obs_half, half)]
+    for K, model in models.items():
         name = "CRBM (SIR)" if K == 1 else f"imCRBM-{K} (SIR)"
-        methods.append((name, lambda m=model: SIR(Timed(PriorDynamics(m, prior_std, 100, 1.0)))))
-    methods.append(("annealed, baseline, 5 layers", lambda: AnnealedPF(Timed(base), layers=5)))
-    print(f"P = {P} particles, 4 cameras 640x480 at half resolution (bidirectional silhouette + edge), "
-          f"G = 100, order 1; median over {frames} frames")
-    print(f"{'method':32s} {'frames/s':>9s} {'ms/frame':>9s} {'predict':>9s} {'likelihood':>11s} {'resample+rest':>14s}")
-    for name, make in methods:
-        filt = make()
-        med = _time_filter(filt, loglik, x, P, frames, rng, stage)
-        n_lik = max(1, len(stage["likelihood"]) // frames)
-        pr = float(np.median(stage["predict"])) * (len(stage["predict"]) // frames) if stage["predict"] else 0.0
-        lk = float(np.median(stage["likelihood"])) * n_lik
-        print(f"{name:32s} {1.0 / med:9.2f} {med * 1e3:9.1f} {pr * 1e3:9.1f} {lk * 1e3:11.1f} "
-              f"{max(med - pr - lk, 0.0) * 1e3:14.1f}")
+        rows.append((name, lambda m=model: sir(PriorDynamics(m, prior_std, 100, 1.0)), PoseLikelihood, obs_half, half))
+    rows += [
+        (f"APF-5 {half_label} (before)", lambda: annealed(_ReferenceBaseline(std), True), _ReferenceScorer,
+         obs_half, half),
+        (f"APF-5 {half_label}", lambda: annealed(BaselineDynamics(std)), PoseLikelihood, obs_half, half),
+        (f"APF-5 {half_label}, parallel FK", lambda: annealed(BaselineDynamics(std)),
+         lambda b, s: PoseLikelihood(b, s, parallel_kinematics=True), obs_half, half),
+        (f"APF-5 1/4 res {settings_label(quarter)}", lambda: annealed(BaselineDynamics(std)), PoseLikelihood,
+         obs_quarter, quarter),
+    ]
+    load = ", ".join(f"{v:.1f}" for v in os.getloadavg())
+    print(f"P = {P} particles, 4 cameras 640x480 (bidirectional silhouette + edge), G = 100, order 1; "
+          f"threads {numba.get_num_threads()}; median over {frames} frames; load average {load} on "
+          f"{os.cpu_count()} cores")
+    print("APF-5 = annealed filter, Baseline dynamics, 5 layers; ms per frame; rest = step - lik; "
+          "cpu1 (cpu1rest) = min CPU ms of a step (of its rest) on 1 thread")
+    cols = ("total", "dynamics", "kinem", "lik", "beta", "resample", "rest", "cpu1", "cpu1rest")
+    print(f"{'method':44s} {'frames/s':>8s} " + " ".join(f"{c:>8s}" for c in cols) + f" {'ratio rest, cpu1rest':>12s}")
+    ref = None
+    for name, make, scorer_cls, obs, settings in rows:
+        filt, timed = make()
+        scorer = scorer_cls(body, settings)
+        r = _time_filter(filt, scorer, timed, obs, x, P, frames, rng)
+        ratio = ""
+        if name.endswith("(before)"):
+            ref = r
+        elif ref is not None and obs is obs_half and isinstance(filt, AnnealedPF):
+            ratio = f"{ref['rest'] / r['rest']:5.1f}x {ref['cpu1rest'] / r['cpu1rest']:4.1f}x"
+        print(f"{name:44s} {1e3 / r['total']:8.2f} " + " ".join(
+            "       –" if not np.isfinite(r[c]) else f"{r[c]:8.1f}" for c in cols) + f" {ratio:>12s}")
+    print("ratio = rest (before) / rest and cpu1rest (before) / cpu1rest, same process and resolution")

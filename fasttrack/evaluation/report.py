@@ -7,19 +7,49 @@
   method (mean over runs and frames, mm).
 * Lost tracks (when a rule is given): runs lost, median first lost frame.
 * Optional figure links, free-text notes and the resolved config.
+* A take without ground truth has no errors: pass no methods and the per-method
+  :class:`TrackSummary` list instead; the report then says the errors were skipped and tables
+  the runs, frames and effective sample sizes.
 
 :func:`render_report` builds the text; :func:`write_report` writes it atomically.
 """
 from __future__ import annotations
 
 from pathlib import Path
-from typing import Sequence
+from typing import NamedTuple, Sequence
 
 import numpy as np
 
 from ..body.model import MARKERS
 from ..io import write_text
 from .metrics import MethodErrors, mean_std
+
+
+class TrackSummary(NamedTuple):
+    """What a take without ground truth can say of a method: runs, tracked frames, ESS (mean, std over runs, min)."""
+    method: str
+    runs: int
+    frames: int
+    ess_mean: float
+    ess_std: float
+    ess_min: float
+    particles: int
+
+
+#: the sentence of a report without ground truth
+NO_TRUTH_NOTE = ("No ground truth for this take (no truth.h5): the marker errors, per-marker errors and lost "
+                 "tracks are skipped. The estimates (results.h5: <job>/estimates, <job>/markers) and the "
+                 "effective sample sizes (<job>/ess) are written.")
+
+
+def _no_truth_lines(tracks: Sequence[TrackSummary], frame_offset: int) -> list[str]:
+    o = int(frame_offset)
+    T = max(t.frames for t in tracks)
+    lines = [NO_TRUTH_NOTE, "", f"{T} tracked frames (video frames [{o}, {o + T})).", "", "## Tracks", ""]
+    rows = [[t.method, str(t.runs), str(t.frames), _pm(t.ess_mean, t.ess_std), f"{t.ess_min:.1f}", str(t.particles)]
+            for t in tracks]
+    return lines + _table(["Method", "Runs", "Frames", "Mean ESS (± std over runs)", "Min ESS", "Particles"],
+                          rows) + [""]
 
 
 def _pm(mean: float, std: float) -> str:
@@ -46,14 +76,18 @@ def _check_segments(segments, T: int) -> list[tuple[str, int, int]]:
 def render_report(methods: Sequence[MethodErrors], title: str = "Tracking results", segments=(),
                   lost_mm: float | None = None, lost_frames: int | None = None, notes: Sequence[str] = (),
                   figures: Sequence[tuple[str, str]] = (), config_text: str | None = None,
-                  frame_offset: int = 0) -> str:
+                  frame_offset: int = 0, tracks: Sequence[TrackSummary] = ()) -> str:
     """The markdown text of the report (see the module docstring). ``figures`` are (caption, relative path).
 
     ``segments`` index the error arrays (0 = first tracked frame); column headings show them as
-    video frame numbers, ``frame_offset`` + index (the plots' ``frame_offset``).
+    video frame numbers, ``frame_offset`` + index (the plots' ``frame_offset``). With no
+    ``methods`` (a take without ground truth) ``tracks`` must list the methods' summaries.
     """
+    if not methods and not tracks:
+        raise ValueError("render_report needs at least one method (or, without ground truth, its tracks)")
     if not methods:
-        raise ValueError("render_report needs at least one method")
+        lines = [f"# {title}", ""] + _no_truth_lines(tracks, frame_offset)
+        return "\n".join(lines + _tail(figures, notes, config_text))
     T = max(m.frames for m in methods)
     segs = _check_segments(segments, T)
     runs = sorted({m.runs for m in methods})
@@ -86,6 +120,11 @@ def render_report(methods: Sequence[MethodErrors], title: str = "Tracking result
             rows.append([m.method, f"{len(firsts)} / {m.runs}", med, _pm(*tracked)])
         lines += _table(["Method", "Runs lost", "Median first lost frame", "Frames tracked"], rows) + [""]
 
+    return "\n".join(lines + _tail(figures, notes, config_text))
+
+
+def _tail(figures, notes, config_text) -> list[str]:
+    lines: list[str] = []
     if figures:
         lines += ["## Figures", ""]
         for caption, rel in figures:
@@ -94,7 +133,7 @@ def render_report(methods: Sequence[MethodErrors], title: str = "Tracking result
         lines += ["## Notes", ""] + [f"- {n}" for n in notes] + [""]
     if config_text:
         lines += ["## Resolved config", "", "```yaml", config_text.rstrip("\n"), "```", ""]
-    return "\n".join(lines)
+    return lines
 
 
 def write_report(path, methods: Sequence[MethodErrors], **kwargs) -> Path:

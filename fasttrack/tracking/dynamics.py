@@ -60,9 +60,15 @@ def initial_poses(poses0, D: int | None = None) -> np.ndarray:
 
 
 def gaussian_diffusion(poses, std, rng, scale: float = 1.0) -> np.ndarray:
-    """x + scale · σ ⊙ ε, ε ~ N(0, I) of shape (P, D); a new array (the input is not modified)."""
+    """x + scale · σ ⊙ ε, ε ~ N(0, I) of shape (P, D); a new array (the input is not modified).
+
+    One draw ``rng.standard_normal(x.shape)``, scaled and shifted in place (no temporaries).
+    """
     x = np.asarray(poses, dtype=np.float64)
-    return x + (scale * np.asarray(std, dtype=np.float64)) * rng.standard_normal(x.shape)
+    eps = rng.standard_normal(x.shape)
+    eps *= scale * np.asarray(std, dtype=np.float64)
+    eps += x
+    return eps
 
 
 class BaselineDynamics:

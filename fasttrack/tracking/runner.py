@@ -11,6 +11,12 @@ them, so a job needs nothing but the config and its :class:`Job`:
       observations.h5              foreground masks and edge distance maps per frame and camera
       jobs/<job.key>.h5            one tracked run: estimates, errors, ESS, component posterior, timings
       results.h5, report.md, *.png, overlay_<method>_<camera>.avi
+
+A track starts from ``tracker.init`` (:func:`initial_poses`): the first two ground-truth poses
+(the paper's start), a file of initial poses, or the automatic ``search`` on frame 0
+(fasttrack.tracking.initial). A take folder without ``truth.h5`` (``data.take``: a user's own
+video) is tracked with a file or ``search`` start and a body of ``tracker.body_height``; its jobs
+and report carry estimates and ESS, and say that the errors were skipped.
 """
 from __future__ import annotations
 
@@ -101,8 +107,34 @@ def job_stamp(cfg, job: Job) -> str:
     method = method_by_name(cfg, job.method)
     ms = model_settings(cfg, method) if method.dynamics == "model" and method.model_file is None else None
     take = take_stamp(cfg) if not getattr(cfg.data, "take", None) else str(cfg.data.take)
-    return stamp(method, ms, cfg.data.train if ms is not None else None, cfg.tracker, cfg.likelihood, cfg.observe,
-                 take, cfg.seed, job.seed, job.cameras)
+    return stamp(method, ms, cfg.data.train if ms is not None else None, tracker_stamp_part(cfg.tracker),
+                 cfg.likelihood, cfg.observe, take, cfg.seed, job.seed, job.cameras)
+
+
+def _file_sha1(path: Path) -> str | None:
+    import hashlib
+    try:
+        return hashlib.sha1(Path(path).read_bytes()).hexdigest()[:12]
+    except OSError:
+        return None
+
+
+def tracker_stamp_part(tracker) -> dict:
+    """The ``tracker:`` settings as stamped: ``init``, ``search`` and ``body_height`` are left out at
+    their defaults (so jobs made before those keys existed stay current); an init file is stamped
+    by its path and content."""
+    from .settings import TrackerSettings
+    d = to_dict(tracker)
+    default = TrackerSettings()
+    if tracker.init == "truth":
+        d.pop("init")
+    elif tracker.init != "search":
+        d["init"] = {"file": str(tracker.init), "sha1": _file_sha1(Path(tracker.init))}
+    if tracker.init != "search":
+        d.pop("search")
+    if tracker.body_height == default.body_height:
+        d.pop("body_height")
+    return d
 
 
 def job_is_current(cfg, job: Job) -> bool:
@@ -195,9 +227,62 @@ def ensure_take(cfg, progress=log) -> Path:
     return folder
 
 
+@dataclass
+class TakeWithoutTruth:
+    """A take folder with cameras, video and plates but no ``truth.h5`` (a user's own video).
+
+    The fields the runner reads of a StudioTake; ``poses``, ``markers`` and ``body`` are None.
+    """
+    path: Path
+    name: str
+    fps: float
+    cameras: tuple
+    videos: dict
+    plates: dict
+    poses: None = None
+    markers: None = None
+    body: None = None
+    segments: tuple = ()
+    synthetic: bool = False
+
+    @property
+    def names(self) -> tuple[str, ...]:
+        return tuple(c.name for c in self.cameras)
+
+
+def load_take(folder):
+    """The take folder: a studio.take.StudioTake when it has ``truth.h5``, else a :class:`TakeWithoutTruth`."""
+    from ..studio.take import RIG_FILE, TRUTH_FILE, load_take_folder
+    folder = Path(folder)
+    if (folder / TRUTH_FILE).is_file() or not (folder / RIG_FILE).is_file():
+        return load_take_folder(folder)
+    from ..studio.rig import read_rig_file
+    rig = read_rig_file(folder / RIG_FILE)
+    videos = {c.name: folder / "video" / f"{c.name}.avi" for c in rig.cameras}
+    plates = {c.name: folder / "background" / f"{c.name}.avi" for c in rig.cameras}
+    for p in list(videos.values()) + list(plates.values()):
+        if not p.is_file():
+            raise InputError(f"{p}: missing video of the take; every camera of {folder / RIG_FILE} needs "
+                             f"video/<camera>.avi and background/<camera>.avi")
+    return TakeWithoutTruth(path=folder, name=folder.name, fps=float(rig.fps), cameras=tuple(rig.cameras),
+                            videos=videos, plates=plates)
+
+
+def has_truth(take) -> bool:
+    """True iff the take has ground-truth markers (errors can be computed)."""
+    return getattr(take, "markers", None) is not None
+
+
+def take_body(cfg, take):
+    """The tracked body: the take's own (studio takes), else one of ``tracker.body_height`` mm."""
+    if getattr(take, "body", None) is not None:
+        return take.body
+    from ..body.model import body_from_lengths
+    return body_from_lengths(float(cfg.tracker.body_height))
+
+
 def rig_camera_names(cfg) -> tuple[str, ...]:
-    from ..studio.take import load_take_folder
-    return tuple(c.name for c in load_take_folder(take_dir(cfg)).cameras)
+    return tuple(c.name for c in load_take(take_dir(cfg)).cameras)
 
 
 def observations_path(cfg) -> Path:
@@ -206,7 +291,6 @@ def observations_path(cfg) -> Path:
 
 def ensure_observations(cfg, progress=log) -> Path:
     """Background models from the plates, then per-frame FrameObservation arrays of every camera."""
-    from ..studio.take import load_take_folder
     from ..vision.observe import ObservationSequence, background_models
     path = observations_path(cfg)
     folder = take_dir(cfg)
@@ -214,7 +298,7 @@ def ensure_observations(cfg, progress=log) -> Path:
     if is_fresh(path, st):
         progress(f"observations {path.name}: reusing")
         return path
-    take = load_take_folder(folder)
+    take = load_take(folder)
     cams = list(take.cameras)
     models = background_models([take.plates[c.name] for c in cams], cams, cfg.observe)
     seq = ObservationSequence([take.videos[c.name] for c in cams], models, cams, cfg.observe)
@@ -238,6 +322,21 @@ def ensure_observations(cfg, progress=log) -> Path:
     return path
 
 
+def check_init(cfg) -> None:
+    """Fail early (one-line InputError) when ``tracker.init`` cannot start a track on this take."""
+    init = cfg.tracker.init
+    if init == "search":
+        return
+    take = load_take(take_dir(cfg))
+    if init == "truth":
+        if take.poses is None:
+            raise InputError(f"{cfg.name}: tracker.init: truth, but the take {take_dir(cfg)} has no ground-truth "
+                             f"poses (no truth.h5); set tracker.init to a file of initial poses or to search")
+        return
+    from .initial import initial_poses_from_file
+    initial_poses_from_file(init, take_body(cfg, take))
+
+
 @dataclass
 class Prepared:
     take: Path
@@ -250,7 +349,11 @@ def prepare(cfg, progress=log) -> Prepared:
     Path(cfg.output).mkdir(parents=True, exist_ok=True)
     from ..io import write_text
     write_text(Path(cfg.output) / "config.yaml", dump_config(cfg))
+    if cfg.tracker.init not in ("truth", "search"):          # a missing or malformed file fails before any work
+        from .initial import read_pose_file
+        read_pose_file(cfg.tracker.init)
     folder = ensure_take(cfg, progress)
+    check_init(cfg)
     obs = ensure_observations(cfg, progress)
     models = {}
     for m in methods_of(cfg):
@@ -338,39 +441,71 @@ class TimedDynamics:
         self.components = getattr(dyn, "components", 1)
 
 
-def track(cfg, method: MethodSpec, models: tuple, observations: StoredObservations, truth_poses: np.ndarray,
-          body, seed: int, frames: int | None = None, progress=None):
-    """Track frames 2 … T−1 from the first two true poses (paper §6 "Initialization").
+def initial_poses(cfg, observations, truth_poses, body) -> tuple[np.ndarray, str]:
+    """(poses0 (n0, 40), description) of ``tracker.init``; frames 0..n0−1 are given, n0.. are tracked.
 
-    Returns a dict of per-frame arrays (estimates (T',40), ess, posterior (T',K), frame index)
-    and the stage timings.
+    ``truth``: the first two ground-truth poses (paper §6); a file: its first two rows (or one);
+    ``search``: the automatic start on frame 0 (fasttrack.tracking.initial), seeded by ``cfg.seed``
+    alone, so that every run of a config starts from the same pose.
     """
-    from ..vision.likelihood import pose_log_likelihood
+    from .initial import INIT_FRAMES, initial_poses_from_file, search_initial_pose
+    init = cfg.tracker.init
+    if init == "truth":
+        if truth_poses is None:
+            raise InputError(f"{cfg.name}: tracker.init: truth, but the take has no ground-truth poses "
+                             f"(no truth.h5); set tracker.init to a file of initial poses or to search")
+        return np.ascontiguousarray(truth_poses[:INIT_FRAMES], dtype=np.float64), "ground truth, frames 0-1"
+    if init == "search":
+        from .scoring import PoseLikelihood
+        obs0 = observations[0]
+        lik = PoseLikelihood(body, cfg.likelihood)
+        rng = np.random.default_rng([int(cfg.seed), SEARCH_STREAM])
+        s = cfg.tracker.search
+        x = search_initial_pose(obs0, body, lik.bind(obs0), s, cfg.tracker.particles, rng,
+                                cfg.tracker.annealing.survival, cfg.tracker.annealing.shrink)
+        return x[None], f"automatic search on frame 0 ({s.headings} headings, {s.layers} annealed layers)"
+    x = initial_poses_from_file(init, body)
+    return x, f"file {init}, frames 0-{x.shape[0] - 1}" if x.shape[0] > 1 else f"file {init}, frame 0"
+
+
+#: the second seed word of the generator of ``init: search`` (independent of every job's stream)
+SEARCH_STREAM = 0x5EA4C4
+
+
+def track(cfg, method: MethodSpec, models: tuple, observations: StoredObservations, truth_poses: np.ndarray | None,
+          body, seed: int, frames: int | None = None, progress=None, init_poses: np.ndarray | None = None):
+    """Track frames n0 … T−1 from the initial poses of frames 0 … n0−1.
+
+    ``init_poses`` (n0, 40), or those of ``tracker.init`` (:func:`initial_poses`; by default the
+    first two true poses, paper §6 "Initialization"). ``truth_poses`` may be None (a take without
+    ground truth). Returns a dict of per-frame arrays (estimates (T',40), ess, posterior (T',K),
+    frame index, the initial poses) and the stage timings.
+    """
     from .filters import make_filter, run_filter, weighted_counts
+    from .scoring import PoseLikelihood
     timer = Timer()
     dyn = make_dynamics(cfg, method, models)
     K = int(getattr(dyn, "components", 1))
     tdyn = TimedDynamics(dyn, timer)
     tracker = cfg.tracker if method.filter is None else dataclasses.replace(cfg.tracker, filter=method.filter)
     filt = make_filter(tracker, tdyn)
-    T = min(observations.n_frames, truth_poses.shape[0])
+    T = observations.n_frames if truth_poses is None else min(observations.n_frames, truth_poses.shape[0])
     if frames is not None:
         T = min(T, int(frames))
-    if T < 3:
-        raise InputError(f"{cfg.name}: the take has {T} frames; tracking needs at least 3")
-    lik_settings = cfg.likelihood
+    init_text = "given"
+    if init_poses is None:
+        init_poses, init_text = initial_poses(cfg, observations, truth_poses, body)
+    init_poses = np.atleast_2d(np.asarray(init_poses, dtype=np.float64))
+    n0 = init_poses.shape[0]
+    if T < n0 + 1:
+        raise InputError(f"{cfg.name}: the take has {T} frames; tracking from {n0} initial frame(s) needs at "
+                         f"least {n0 + 1}")
+    lik = PoseLikelihood(body, cfg.likelihood)
 
     def loglik_at(t):
-        obs = observations[t]
+        return lik.bind(observations[t])
 
-        def loglik(poses):
-            t0 = time.perf_counter()
-            out = pose_log_likelihood(poses, body, obs, lik_settings)
-            timer.seconds["likelihood"] = timer.seconds.get("likelihood", 0.0) + time.perf_counter() - t0
-            return out
-        return loglik
-
-    frames_idx = np.arange(2, T)
+    frames_idx = np.arange(n0, T)
     posterior = np.zeros((len(frames_idx), K))
     t_start = time.perf_counter()
 
@@ -384,18 +519,20 @@ def track(cfg, method: MethodSpec, models: tuple, observations: StoredObservatio
             progress(i + 1, len(frames_idx), el)
 
     rng = np.random.default_rng([int(cfg.seed), int(seed)])
-    res = run_filter(filt, truth_poses[:2], cfg.tracker.particles, (loglik_at(t) for t in frames_idx), rng,
+    res = run_filter(filt, init_poses, cfg.tracker.particles, (loglik_at(t) for t in frames_idx), rng,
                      on_frame=on_frame)
     total = time.perf_counter() - t_start
     timer.seconds["total"] = total
-    timer.seconds["resample_other"] = total - timer.seconds.get("predict", 0) - timer.seconds.get("likelihood", 0)
+    timer.seconds["kinematics"] = lik.seconds["kinematics"]
+    timer.seconds["likelihood"] = lik.seconds["kinematics"] + lik.seconds["likelihood"]
+    timer.seconds["resample_other"] = total - timer.seconds.get("predict", 0) - timer.seconds["likelihood"]
     return dict(frames=frames_idx, estimates=res.estimates, ess=res.ess, posterior=posterior,
-                degenerate=res.degenerate), timer.seconds
+                degenerate=res.degenerate, init_poses=init_poses, init=init_text), timer.seconds
 
 
 def load_truth(folder: Path):
-    from ..studio.take import load_take_folder
-    return load_take_folder(folder)
+    """The take folder (:func:`load_take`; kept under this name for callers)."""
+    return load_take(folder)
 
 
 def run_job(cfg, job: Job, threads: int = 0, progress=log) -> Path:
@@ -408,32 +545,40 @@ def run_job(cfg, job: Job, threads: int = 0, progress=log) -> Path:
         return out
     set_threads(threads or cfg.tracker.threads or cfg.threads)
     method = method_by_name(cfg, job.method)
-    take = load_truth(take_dir(cfg))
+    take = load_take(take_dir(cfg))
+    body = take_body(cfg, take)
     models = method_models(cfg, method)
     obs = StoredObservations(observations_path(cfg), take.cameras, job.cameras)
     try:
         def prog(done, total, el):
             progress(f"  {job.key}: frame {done}/{total}  {el / done * 1e3:.0f} ms/frame  "
                      f"eta {el / done * (total - done):.0f} s")
-        result, seconds = track(cfg, method, models, obs, take.poses, take.body, job.seed, cfg.tracker.frames, prog)
+        result, seconds = track(cfg, method, models, obs, take.poses, body, job.seed, cfg.tracker.frames, prog)
     finally:
         obs.close()
-    est_markers = pose_markers(result["estimates"], take.body)
-    truth_markers = take.markers[result["frames"]]
-    merr = marker_errors(est_markers, truth_markers)
+    est_markers = pose_markers(result["estimates"], body)
+    merr = None
+    if has_truth(take):
+        merr = marker_errors(est_markers, take.markers[result["frames"]])
+    init_text = result.pop("init")
     with atomic_path(out) as tmp, h5py.File(tmp, "w") as f:
         for k, v in result.items():
             f[k] = v
         f["markers"] = est_markers
-        f["marker_errors"] = merr
-        f["errors"] = merr.mean(axis=1)
+        if merr is not None:
+            f["marker_errors"] = merr
+            f["errors"] = merr.mean(axis=1)
         for k, v in seconds.items():
             f.attrs[f"seconds_{k}"] = v
         f.attrs.update(method=job.method, seed=job.seed, cameras=list(job.cameras), key=job.key,
                        format=JOB_FORMAT, version=__version__, particles=cfg.tracker.particles,
-                       stamp=job_stamp(cfg, job),
+                       stamp=job_stamp(cfg, job), has_truth=merr is not None, init=init_text,
                        config=dump_config(cfg))
-    progress(f"  {job.key}: mean error {merr.mean():.1f} mm, {seconds['total']:.1f} s")
+    if merr is not None:
+        progress(f"  {job.key}: mean error {merr.mean():.1f} mm, {seconds['total']:.1f} s")
+    else:
+        progress(f"  {job.key}: no ground truth (errors skipped), mean ESS {np.mean(result['ess']):.0f}, "
+                 f"{seconds['total']:.1f} s")
     return out
 
 
@@ -465,12 +610,12 @@ def collect(cfg, paths, progress=log, overlay: bool = True) -> Path:
     """Gather job files into results.h5, report.md, PNG plots and overlay videos; returns report.md."""
     from ..evaluation.metrics import MethodErrors
     from ..evaluation.plots import plot_component_posterior, plot_frame_errors, plot_per_camera
-    from ..evaluation.report import write_report
+    from ..evaluation.report import TrackSummary, write_report
     out = Path(cfg.output)
     jobs = [read_job(Path(p)) for p in paths]
     if not jobs:
         raise InputError(f"{cfg.name}: no finished jobs under {out / 'jobs'}; run the jobs first")
-    take = load_truth(take_dir(cfg))
+    take = load_take(take_dir(cfg))
     groups: dict[tuple, list[dict]] = {}
     for j in jobs:
         groups.setdefault((tuple(j["cameras"]), j["method"]), []).append(j)
@@ -480,22 +625,28 @@ def collect(cfg, paths, progress=log, overlay: bool = True) -> Path:
     mono = len(camsets) > 1
     frames = jobs[0]["frames"]
     T = min(len(j["frames"]) for j in jobs)
-    errors, per_cam = [], {}
+    truth = has_truth(take) and all("marker_errors" in j for j in jobs)
+    errors, per_cam, tracks = [], {}, []
     for cams, meth in keys:
         runs = sorted(groups[(cams, meth)], key=lambda j: j["seed"])
         name = f"{meth} @ {'+'.join(cams)}" if mono else meth
-        me = MethodErrors(name, np.stack([j["marker_errors"][:T] for j in runs]))
-        errors.append(me)
-        per_cam.setdefault("+".join(cams), []).append(MethodErrors(meth, me.marker))
+        if truth:
+            me = MethodErrors(name, np.stack([j["marker_errors"][:T] for j in runs]))
+            errors.append(me)
+            per_cam.setdefault("+".join(cams), []).append(MethodErrors(meth, me.marker))
+        ess = np.stack([j["ess"][:T] for j in runs])
+        tracks.append(TrackSummary(name, len(runs), T, float(ess.mean()), float(ess.mean(axis=1).std()),
+                                   float(ess.min()), int(cfg.tracker.particles)))
     segments = _segments_of(take, frames[:T])
     figures = []
-    fig = plot_frame_errors(out / "errors.png", errors if not mono else errors[:0] or errors, segments,
-                            title=f"{cfg.name}: 15-marker error per frame", frame_offset=int(frames[0]))
-    figures.append(("Error per frame (mean ± 1 std over runs)", fig.name))
-    if mono:
-        fig = plot_per_camera(out / "errors_per_camera.png", per_cam, title=f"{cfg.name}: monocular",
-                              frame_offset=int(frames[0]))
-        figures.append(("Monocular: error per frame per camera", fig.name))
+    if truth:
+        fig = plot_frame_errors(out / "errors.png", errors if not mono else errors[:0] or errors, segments,
+                                title=f"{cfg.name}: 15-marker error per frame", frame_offset=int(frames[0]))
+        figures.append(("Error per frame (mean ± 1 std over runs)", fig.name))
+        if mono:
+            fig = plot_per_camera(out / "errors_per_camera.png", per_cam, title=f"{cfg.name}: monocular",
+                                  frame_offset=int(frames[0]))
+            figures.append(("Monocular: error per frame per camera", fig.name))
     for cams, meth in keys:
         runs = groups[(cams, meth)]
         post = np.mean([j["posterior"][:T] for j in runs], axis=0)
@@ -519,24 +670,31 @@ def collect(cfg, paths, progress=log, overlay: bool = True) -> Path:
         timing.append(f"- {meth} @ {'+'.join(cams)}: {n / s['total']:.2f} frames/s "
                       f"(per frame: predict {s['predict'] / n * 1e3:.0f} ms, likelihood "
                       f"{s['likelihood'] / n * 1e3:.0f} ms, resampling+rest {s['resample_other'] / n * 1e3:.0f} ms)")
-    notes = [f"Take: {take_dir(cfg)} ({len(take.poses)} frames at {take.fps:g} fps; tracked frames "
+    n_take = len(take.poses) if truth and take.poses is not None else _observed_frames(cfg, take)
+    notes = [f"Take: {take_dir(cfg)} ({n_take} frames at {take.fps:g} fps; tracked frames "
              f"{int(frames[0])}..{int(frames[T - 1])}); {cfg.tracker.particles} particles; "
              f"filter {cfg.tracker.filter}.", "Speed (median over runs): " + "; ".join(t[2:] for t in timing)]
+    inits = sorted({str(j["init"]) for j in jobs if "init" in j})
+    if cfg.tracker.init != "truth" and inits:
+        notes.insert(1, "Initial poses: " + "; ".join(inits) + ".")
     if getattr(take, "synthetic", False):
         notes.insert(0, "The test sequence is a synthetic join of two takes with a short blend (flagged as joined).")
     report = write_report(out / "report.md", errors, title=f"{cfg.name}", segments=segments,
                           lost_mm=cfg.evaluation.lost_mm, lost_frames=cfg.evaluation.lost_frames,
                           notes=notes, figures=figures, config_text=dump_config(cfg),
-                          frame_offset=int(frames[0]))
+                          frame_offset=int(frames[0]), tracks=() if truth else tracks)
     with atomic_path(out / "results.h5") as tmp, h5py.File(tmp, "w") as f:
         f.attrs["config"] = dump_config(cfg)
         f.attrs["version"] = __version__
-        f["truth_markers"] = take.markers[frames[:T]]
+        f.attrs["has_truth"] = truth
+        if truth:
+            f["truth_markers"] = take.markers[frames[:T]]
         f["frames"] = frames[:T]
         for j in jobs:
             g = f.create_group(j["key"])
             for k in ("estimates", "markers", "errors", "marker_errors", "ess", "posterior"):
-                g[k] = j[k][:T]
+                if k in j:
+                    g[k] = j[k][:T]
             for k in ("method", "seed", "cameras"):
                 g.attrs[k] = j[k]
             g.attrs["seconds_total"] = j.get("seconds_total", np.nan)
@@ -546,16 +704,26 @@ def collect(cfg, paths, progress=log, overlay: bool = True) -> Path:
     return report
 
 
+def _observed_frames(cfg, take) -> int:
+    """Frames of the take, from observations.h5 (a take without ground truth); 0 if unknown."""
+    try:
+        with h5py.File(observations_path(cfg), "r") as f:
+            return int(f["fg"].shape[0])
+    except (OSError, KeyError):
+        return 0
+
+
 def write_overlays(cfg, take, groups, keys, frames, progress=log):
-    """Overlay video of the first run of each method on the first camera of its set."""
+    """Overlay video of the first run of each method on the first camera of its set (true markers as dots)."""
     from ..vision.overlay import write_overlay_video
     by_name = {c.name: c for c in take.cameras}
+    body = take_body(cfg, take)
     for cams, meth in keys:
         j = sorted(groups[(cams, meth)], key=lambda j: j["seed"])[0]
         cam = by_name[cams[0]]
         path = Path(cfg.output) / f"overlay_{meth}_{cam.name}.avi"
-        write_overlay_video(path, take.videos[cam.name], j["estimates"][:len(frames)], take.body, cam, take.fps,
-                            truth=take.markers[frames], start=int(frames[0]))
+        write_overlay_video(path, take.videos[cam.name], j["estimates"][:len(frames)], body, cam, take.fps,
+                            truth=take.markers[frames] if has_truth(take) else None, start=int(frames[0]))
         progress(f"overlay: {path}")
 
 

@@ -8,7 +8,9 @@ Units: root positions in mm, angles in radians, per frame of the tracked video.
     (``diffusion``) and the small one added after a learned prior's sample
     (``prior_diffusion``, paper footnote 3), the prior's Gibbs steps G and
     test-time temperature τ, the annealing schedule, which methods and
-    cameras (together, or each alone: ``monocular``), frames, threads.
+    cameras (together, or each alone: ``monocular``), frames, threads; where a track starts
+    (``init``: the ground truth, a file of poses, or an automatic ``search``) and the body
+    height of a take without ground truth.
 ``evaluation:``
     runs R (seeds ``seed_base + r``), and the "lost track" rule.
 
@@ -24,11 +26,16 @@ Defaults and their source:
   60 Hz walking); ``prior_diffusion``: 2 mm / 0.01 rad (the "small amount of
   Gaussian noise" of footnote 3). Both are per-frame standard deviations and
   should be tuned with the frame rate.
+* ``init: truth`` — the paper's start (§6 "Initialization"): the first two ground-truth frames.
+  ``init: FILE`` reads initial 40-D poses (rows = frames: HDF5 dataset ``poses``, ``.npy`` or
+  ``.csv``; the first two rows are used, or one); ``init: search`` places the rest pose on frame 0
+  automatically (fasttrack.tracking.initial).
 """
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from typing import Literal, Optional
+from pathlib import Path
+from typing import Literal, Optional, Union
 
 import numpy as np
 
@@ -37,6 +44,7 @@ from ..config import bounded
 FILTERS = ("sir", "annealed")
 RESAMPLING_SCHEMES = ("systematic", "stratified", "multinomial", "residual")
 ESTIMATES = ("mean", "map")
+INIT_MODES = ("truth", "search")
 
 
 @dataclass(frozen=True)
@@ -77,6 +85,24 @@ class AnnealingSettings:
 
 
 @dataclass(frozen=True)
+class SearchSettings:
+    """``tracker.search``: the automatic start of ``init: search`` on frame 0.
+
+    The rest pose stands on the ground-plane point under the foreground centroids triangulated
+    from the cameras; ``headings`` equally spaced yaws are scored by the likelihood; the best one
+    and its opposite (silhouettes hardly tell front from back) are each refined by ``rounds``
+    annealed steps of ``layers`` layers (the tracker's particles, survival and shrink) with a
+    Baseline diffusion of ``position`` mm / ``angle`` rad (yaw: at least half the heading
+    spacing), and the better fit is kept.
+    """
+    headings: int = bounded(12, ge=1, le=64)
+    layers: int = bounded(5, ge=1)
+    rounds: int = bounded(3, ge=1)
+    position: float = bounded(100.0, ge=0, doc="mm, root translation σ of the refinement")
+    angle: float = bounded(0.15, ge=0, doc="rad, σ of every rotation in the refinement")
+
+
+@dataclass(frozen=True)
 class TrackerSettings:
     """The ``tracker:`` section. ``particles`` is the count in every layer of an annealed filter
     (for the likelihood cost of SIR with P particles use P / layers)."""
@@ -103,6 +129,13 @@ class TrackerSettings:
     frames: Optional[int] = bounded(None, ge=2)
     #: Numba threads for tracking (0: the top-level ``threads``, or Numba's default)
     threads: int = bounded(0, ge=0)
+    #: where a track starts: "truth" (first two ground-truth frames), "search" (automatic, on
+    #: frame 0), or a file of initial poses (path relative to the config file)
+    init: Union[Literal["truth", "search"], Path] = "truth"
+    #: the automatic start of ``init: search``
+    search: SearchSettings = field(default_factory=SearchSettings)
+    #: body height (mm) of a take without ground truth (a studio take carries its own body)
+    body_height: float = bounded(1750.0, gt=0)
 
     def __post_init__(self):
         for key in ("methods", "cameras"):
