@@ -26,6 +26,7 @@ def write(tmp_path, text, name="x.yaml"):
     ("tracker: 3\n", "tracker: expected a mapping, got 3"),
     ("data:\n  train: [{label: walk}]\n", "data.train[0].file: required key is missing (a path)"),
     ("bogus: 1\n", "bogus: unknown key"),
+    ("tracker:\n  init: 5\n", "tracker.init: expected one of 'truth', 'search' or a path, got 5"),
     ("tracker:\n  particles: [1\n", "invalid YAML"),
     ("- 1\n- 2\n", "(top level): expected a mapping of sections"),
 ])
@@ -78,3 +79,14 @@ def test_console_help_runs():
     assert r.returncode == 0
     for cmd in ("run", "train", "render", "track", "evaluate", "bench", "config"):
         assert cmd in r.stdout
+
+
+def test_init_option_overrides_the_config(tmp_path):
+    import argparse
+    from fasttrack.commands.common import add_override_arguments, overrides_from
+    p = argparse.ArgumentParser()
+    add_override_arguments(p)
+    assert overrides_from(p.parse_args(["--init", "search"])) == {"tracker": {"init": "search"}}
+    o = overrides_from(p.parse_args(["--init", str(tmp_path / "start.npy")]))
+    assert o == {"tracker": {"init": str((tmp_path / "start.npy").resolve())}}
+    assert overrides_from(p.parse_args([])) == {}

@@ -9,6 +9,8 @@ def add_override_arguments(p):
     p.add_argument("--frames", type=int, help="track at most this many frames (tracker.frames)")
     p.add_argument("--runs", type=int, help="runs per method (evaluation.runs)")
     p.add_argument("--particles", type=int, help="particles (tracker.particles)")
+    p.add_argument("--init", help="where the track starts (tracker.init): truth, search, or a file of initial poses "
+                                  "(.h5 dataset 'poses', .npy, .csv; relative to the current folder)")
 
 
 def overrides_from(args) -> dict:
@@ -20,6 +22,9 @@ def overrides_from(args) -> dict:
         o.setdefault("tracker", {})["frames"] = args.frames
     if getattr(args, "particles", None) is not None:
         o.setdefault("tracker", {})["particles"] = args.particles
+    if getattr(args, "init", None):
+        v = args.init
+        o.setdefault("tracker", {})["init"] = v if v in ("truth", "search") else str(Path(v).resolve())
     if getattr(args, "runs", None) is not None:
         o.setdefault("evaluation", {})["runs"] = args.runs
     return o

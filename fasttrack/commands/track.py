@@ -1,8 +1,6 @@
 """``fasttrack track CONFIG --method M --seed S``: one tracked run (after preparing models and video)."""
 from __future__ import annotations
 
-from pathlib import Path
-
 from ..config import load_config
 from ..errors import InputError
 from .common import add_override_arguments, overrides_from
@@ -15,18 +13,12 @@ def add_arguments(p):
     p.add_argument("--method", required=True, help="a method name of the config")
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--cameras", nargs="+", help="camera names (default: the config's camera set)")
-    p.add_argument("--init", help="where the track starts (tracker.init): truth, search, or a file of initial "
-                                  "poses (.h5 dataset 'poses', .npy, .csv; relative to the current folder)")
     add_override_arguments(p)
 
 
 def main(args) -> int:
     from ..tracking.runner import Job, method_by_name, plan_jobs, prepare, run_job
-    overrides = overrides_from(args)
-    if getattr(args, "init", None):
-        init = args.init if args.init in ("truth", "search") else str(Path(args.init).resolve())
-        overrides.setdefault("tracker", {})["init"] = init
-    cfg = load_config(args.config, overrides)
+    cfg = load_config(args.config, overrides_from(args))
     method_by_name(cfg, args.method)
     prepare(cfg)
     cams = tuple(args.cameras) if args.cameras else plan_jobs(cfg)[0].cameras
