@@ -3,7 +3,7 @@ import numba
 import numpy as np
 import pytest
 
-from fasttrack.body.kinematics import (_segment_distance, cones, collision_min_distance, fk_reference,
+from fasttrack.body.kinematics import (_axis_distance, cones, collision_min_distance, fk_reference,
                                        forward_kinematics, markers, pose_cones, pose_markers, validity)
 from fasttrack.body.model import (DOF, DOF_INDEX, DOF_LOWER, DOF_UPPER, FRAME_INDEX, MARKER_INDEX, N_DOF,
                                   N_FRAMES, N_MARKERS, N_SEGMENTS, ROOT_XY, ROOT_YAW, ROOT_Z, SEGMENT_INDEX,
@@ -174,7 +174,7 @@ def test_segment_distance_matches_brute_force():
     cases.append(np.array([base[0], base[0], base[1], base[1] + 1.0]))                       # a point
     cases.append(np.array([base[0], base[0], base[1], base[1]]))                             # two points
     for p0, p1, q0, q1 in cases:
-        d = _segment_distance(p0, p1, q0, q1)
+        d = _axis_distance(np.array([[p0, p1], [q0, q1]]), 0, 1)
         P = p0 + g[:, None] * (p1 - p0)
         Q = q0 + g[:, None] * (q1 - q0)
         brute = np.sqrt(((P[:, None] - Q[None]) ** 2).sum(-1)).min()
@@ -248,3 +248,29 @@ def test_cones_kernel_matches_numpy_reference():
     x = np.random.default_rng(11).normal(0, 0.6, (33, 40))
     R, t = forward_kinematics(x, b)
     np.testing.assert_allclose(cones(R, t, b), cones_reference(R, t, b), rtol=0, atol=1e-9)
+
+
+def test_fused_kinematics_equals_fk_cones_validity():
+    from fasttrack.body.kinematics import cones, forward_kinematics, pose_cones_validity, validity
+    from fasttrack.body.model import DOF_INDEX, body_from_lengths, rest_pose
+    body = body_from_lengths(1700.0)
+    rng = np.random.default_rng(4)
+    x = np.tile(rest_pose(body), (300, 1))
+    x[:, 3:] += rng.normal(0, 0.4, (300, 37))                  # many out of limits or colliding
+    x[:, :3] += rng.normal(0, 100, (300, 3))
+    x[0] = rest_pose(body)                                      # exact zeros
+    x[1, 5] = np.nan
+    x[2, 0] = np.inf                                            # root x is unbounded: inf passes the limits
+    x[3, DOF_INDEX["root_yaw"]] = -np.inf
+    R, t = forward_kinematics(x, body)
+    c0 = cones(R, t, body)
+    v0 = validity(x, body, c0) & np.isfinite(c0).all(axis=(1, 2, 3))
+    c1, v1 = pose_cones_validity(x, body)
+    assert 0.1 < v1.mean() < 0.9
+    np.testing.assert_array_equal(v1, v0)
+    np.testing.assert_array_equal(c1[v1].view(np.int64), c0[v1].view(np.int64))     # bit for bit
+    c2, v2 = pose_cones_validity(x, body, c1, v1)               # buffers are reused
+    assert c2 is c1 and v2 is v1
+    c3, v3 = pose_cones_validity(x, body, parallel=True)        # the parallel driver: the same numbers
+    np.testing.assert_array_equal(v3, v0)
+    np.testing.assert_array_equal(c3[v3].view(np.int64), c0[v3].view(np.int64))

@@ -362,35 +362,8 @@ def test_same_seed_same_result_at_1_and_2_threads(kind):
 
 
 # ----------------------------------------------------------------------------------------------
-# the fused pose likelihood (fasttrack.tracking.scoring)
+# the tracker's pose likelihood (fasttrack.tracking.scoring)
 # ----------------------------------------------------------------------------------------------
-
-def test_fused_kinematics_equals_fk_cones_validity():
-    from fasttrack.body.kinematics import cones, forward_kinematics, validity
-    from fasttrack.body.model import DOF_INDEX, body_from_lengths, rest_pose
-    from fasttrack.tracking.scoring import pose_cones_validity
-    body = body_from_lengths(1700.0)
-    rng = np.random.default_rng(4)
-    x = np.tile(rest_pose(body), (300, 1))
-    x[:, 3:] += rng.normal(0, 0.4, (300, 37))                  # many out of limits or colliding
-    x[:, :3] += rng.normal(0, 100, (300, 3))
-    x[0] = rest_pose(body)                                      # exact zeros
-    x[1, 5] = np.nan
-    x[2, 0] = np.inf                                            # root x is unbounded: inf passes the limits
-    x[3, DOF_INDEX["root_yaw"]] = -np.inf
-    R, t = forward_kinematics(x, body)
-    c0 = cones(R, t, body)
-    v0 = validity(x, body, c0) & np.isfinite(c0).all(axis=(1, 2, 3))
-    c1, v1 = pose_cones_validity(x, body)
-    assert 0.1 < v1.mean() < 0.9
-    np.testing.assert_array_equal(v1, v0)
-    np.testing.assert_array_equal(c1[v1].view(np.int64), c0[v1].view(np.int64))     # bit for bit
-    c2, v2 = pose_cones_validity(x, body, c1, v1)               # buffers are reused
-    assert c2 is c1 and v2 is v1
-    c3, v3 = pose_cones_validity(x, body, parallel=True)        # the parallel driver: the same numbers
-    np.testing.assert_array_equal(v3, v0)
-    np.testing.assert_array_equal(c3[v3].view(np.int64), c0[v3].view(np.int64))
-
 
 def test_fused_pose_likelihood_equals_the_vision_one():
     from fasttrack.body.model import body_from_lengths, rest_pose

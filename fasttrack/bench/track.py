@@ -10,7 +10,7 @@ Rows: SIR with the Baseline, a CRBM and an imCRBM-10 at half resolution; the ann
 through the pre-fusion pipeline (three parallel FK / cones / validity kernels, the plain Python
 bisection for β, diffusion with temporaries) as the in-process reference of the speed-up
 ("ratio"), and with the fused FK kernel forced parallel (at P = 1000 it runs serially, see
-fasttrack.tracking.scoring.PARALLEL_MIN_POSES).
+fasttrack.body.kinematics.PARALLEL_MIN_POSES).
 
 Columns (medians over the timed frames, ms per frame): the whole step; ``dynamics`` = prediction
 (propagate, and the per-layer diffusion noise of the annealed filter); ``kinem`` = FK + cones +

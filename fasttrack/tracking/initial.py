@@ -137,7 +137,7 @@ def check_initial_poses(poses, body, where) -> None:
     Valid = inside the joint limits of DOF and no leg/arm interpenetration
     (:func:`fasttrack.body.kinematics.validity`). ``where`` names the source in the message.
     """
-    from ..body.kinematics import COLLISION_PAIRS, _segment_distance, collision_min_distance, pose_cones
+    from ..body.kinematics import COLLISION_PAIRS, _axis_distance, collision_min_distance, pose_cones
     x = np.asarray(poses, dtype=np.float64)
     for r in range(x.shape[0]):
         bad = np.flatnonzero(~np.isfinite(x[r]))
@@ -156,7 +156,7 @@ def check_initial_poses(poses, body, where) -> None:
     min_dist = collision_min_distance(body)
     for r in range(x.shape[0]):
         for q, (a, b) in enumerate(COLLISION_PAIRS):
-            d = _segment_distance(cones[r, a, 0], cones[r, a, 1], cones[r, b, 0], cones[r, b, 1])
+            d = _axis_distance(cones[r], a, b)
             if d < min_dist[q]:
                 raise InputError(f"{where}: row {r}: segments {SEGMENTS[a]} and {SEGMENTS[b]} interpenetrate "
                                  f"(axes {d:.0f} mm apart, need {min_dist[q]:.0f}); fix the pose")
