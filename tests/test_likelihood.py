@@ -65,6 +65,18 @@ def test_kernel_equals_full_frame_reference_exactly(obs, weights):
     np.testing.assert_array_equal(E[2, :, :2], 1.0)        # nothing of S overlaps F
 
 
+def test_kernel_equals_reference_with_distorted_cameras(obs):
+    # Bouguet distortion and skew (the distorted projection loop, the checked hull path)
+    kc = np.array([-0.25, 0.08, 0.002, -0.001, 0.01])
+    cams = tuple(replace(c, kc=kc, alpha=0.004) for c in obs.cameras)
+    o2 = FrameObservation(fg=obs.fg, edge_dt=obs.edge_dt, cameras=cams)
+    cones = pose_cones(perturbed(np.random.default_rng(3), 12), BODY)
+    logp, E = likelihood_energies(cones, BODY.radii, None, o2, SETTINGS)
+    ref_logp, ref_E = naive.likelihood_reference(cones, BODY.radii, np.ones(12, bool), o2, SETTINGS)
+    np.testing.assert_array_equal(E, ref_E)
+    np.testing.assert_array_equal(logp, ref_logp)
+
+
 def test_cv2_reference_is_close(obs):
     rng = np.random.default_rng(1)
     cones = pose_cones(perturbed(rng, 6), BODY)

@@ -12,7 +12,8 @@ from fasttrack.body import body_from_lengths, pose_cones, rest_pose
 from fasttrack.errors import InputError
 from fasttrack.vision import naive
 from fasttrack.vision.camera import look_at
-from fasttrack.vision.outline import cone_outlines, convex_hull, ellipse_table, two_polygon_hull
+from fasttrack.vision.outline import (bridge_sides, cone_outlines, convex_hull, ellipse_table, long_sides, split_hull,
+                                      two_polygon_hull)
 from fasttrack.vision.raster import (foreground_bits, polygons_to_hulls, popcount64, rasterize,
                                      silhouette_counts)
 from fasttrack.vision.settings import NEAR_PLANE_MM
@@ -127,6 +128,32 @@ def test_union_counts_equal_reference_counts():
         assert counts[i].tolist() == [ref.sum(), (ref & ~F).sum(), (F & ~ref).sum()]
 
 
+@pytest.mark.parametrize("width", [64, 128, 150, 192])
+def test_union_counts_at_word_boundaries(width):
+    # spans that end on, start on and cross 64-pixel word boundaries, and span three or more words
+    rng = np.random.default_rng(15 + width)
+    h = 20
+    fg = (rng.uniform(size=(h, width)) < 0.4).astype(np.uint8)
+    items = []
+    for _ in range(10):
+        polys = []
+        for _ in range(4):
+            x0 = float(rng.choice([0, 63, 64, 127.5, 128, width - 1])) + rng.uniform(-1.5, 1.5)
+            w = rng.uniform(0.3, 1.2 * width)
+            y0, y1 = rng.uniform(-2, h / 2), rng.uniform(h / 2, h + 2)
+            polys.append(np.array([[x0, y0], [x0 + w, y0 + rng.uniform(-1, 1)], [x0 + w, y1], [x0, y1]]))
+        items.append(polys)
+    hulls = np.stack([polygons_to_hulls(it)[0][0] for it in items])
+    nv = np.full((len(items), 4), 4, dtype=np.int64)
+    counts = silhouette_counts(hulls, nv, fg)
+    masks = rasterize(hulls, nv, width, h)
+    F = fg != 0
+    for i, it in enumerate(items):
+        ref = naive.union_mask(it, h, width) != 0
+        np.testing.assert_array_equal(masks[i] != 0, ref)
+        assert counts[i].tolist() == [ref.sum(), (ref & ~F).sum(), (F & ~ref).sum()]
+
+
 def test_popcount_and_foreground_bits():
     rng = np.random.default_rng(14)
     from fasttrack._jit import njit
@@ -237,6 +264,38 @@ def test_fast_two_polygon_hull_equals_monotone_chain_on_adversarial_inputs():
         assert set(i1[:n1].tolist()) <= set(i2[:n2].tolist())
         if n1 >= 3:
             np.testing.assert_allclose(a1, ConvexHull(pts).volume, rtol=1e-9)
+
+
+def test_split_hull_bridges_are_the_long_sides():
+    # fast-path outlines report n_A (arc of A, then arc of B): their two bridges, as bridge_sides
+    # gives them, are exactly what long_sides finds by scanning the end labels
+    rng = np.random.default_rng(5)
+    fast = 0
+    for trial in range(300):
+        M = int(rng.integers(3, 13))
+        t = np.linspace(0, 2 * np.pi, M, endpoint=False) + rng.uniform(0, 1)
+        ca, cb = rng.normal(0, [40, 40], (2, 2))
+        A = ca + np.stack([rng.uniform(0.5, 30) * np.cos(t), rng.uniform(0.05, 30) * np.sin(t)], 1)
+        B = cb + np.stack([rng.uniform(0.5, 30) * np.cos(t), rng.uniform(0.05, 30) * np.sin(t)], 1)
+        if trial % 2:
+            B = B[::-1]
+        pts = np.concatenate([A, B])
+        px, py = np.ascontiguousarray(pts[:, 0]), np.ascontiguousarray(pts[:, 1])
+        order = np.empty(2 * M, dtype=np.int64)
+        hx = np.empty(2 * M + 1)
+        hy = np.empty(2 * M + 1)
+        hidx = np.empty(2 * M + 1, dtype=np.int64)
+        n, nA = split_hull(px, py, M, order, hx, hy, hidx, 0, bool(trial % 3 == 0))
+        assert n == two_polygon_hull(px, py, M, order, hx.copy(), hy.copy(), hidx.copy(), 0, bool(trial % 3 == 0))
+        if nA < 0:
+            continue
+        fast += 1
+        assert 1 <= nA < n and (hidx[:nA] < M).all() and (hidx[nA:n] >= M).all()
+        s1 = np.full((2, 4), np.nan)
+        s2 = np.full((2, 4), np.nan)
+        assert bridge_sides(hx, hy, 0, n, nA, s1) == long_sides(hx, hy, hidx, 0, n, M, s2) == 2
+        np.testing.assert_array_equal(s1, s2)
+    assert fast > 150
 
 
 def test_cone_behind_camera_has_no_outline():

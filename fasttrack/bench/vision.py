@@ -14,7 +14,11 @@ min CPU time on one thread, which other processes on the machine disturb much le
   silhouette + chamfer edge, M = 8 samples per end ellipse) per frame, for 4 and 1 cameras;
 * the cv2 reference in the same run (:func:`~fasttrack.vision.naive.likelihood_reference` with
   cv2.convexHull outlines and cv2.fillConvexPoly full-frame masks), timed on ``REF_PARTICLES``
-  particles and scaled linearly to P (it is linear in P); ratio = reference / kernel.
+  particles and scaled linearly to P (it is linear in P); ratio = reference / kernel;
+* the same rows with the small-cone size rule (``small_cone_px`` = SMALL_CONE_PX, labelled
+  "small-cone M=4 below 3 px"), and how much the rule changes the likelihood: max |Δ log p| over
+  the cloud relative to its spread (max − min of log p), max |ΔE|, and the location of the
+  maximum of sweeps of single DoFs through the true pose (SWEEPS), with and without the rule.
 """
 from __future__ import annotations
 
@@ -34,6 +38,15 @@ from ..vision.settings import LikelihoodSettings
 
 #: particles on which the (slow) cv2 reference is timed; its time is scaled to P
 REF_PARTICLES = 50
+#: the fast rows: the small-cone size rule (cones under SMALL_CONE_PX pixels of radius get
+#: SMALL_CONE_SAMPLES points per end ellipse), off by default
+SMALL_CONE_PX = 3.0
+SMALL_CONE_SAMPLES = 4
+#: width of the label column
+LABEL = 58
+#: DoFs (and step) of the sweeps that locate the likelihood maximum with and without the size rule
+SWEEPS = (("root_x", 8.0), ("root_z", 8.0), ("root_yaw", 0.02), ("l_shoulder_x", 0.04), ("r_knee_y", 0.05),
+          ("l_hip_y", 0.04))
 
 
 def _times(fn, repeats: int, clock=time.perf_counter) -> tuple[float, float]:
@@ -76,6 +89,44 @@ def particle_cloud(rng: np.random.Generator, pose: np.ndarray, P: int) -> np.nda
     return x
 
 
+def _label(C: int, W: int, H: int, s: LikelihoodSettings) -> str:
+    terms = "+".join(n for n, w in (("sil", s.silhouette), ("bi", s.bidirectional), ("edge", s.edge)) if w > 0)
+    label = f"{C} cam {W}x{H} {terms} M={s.ellipse_samples}"
+    if s.small_cone_px > 0:
+        label += f", small-cone M={s.small_cone_samples} below {s.small_cone_px:g} px"
+    return label
+
+
+def _rule_effect(body, pose, cams, cones, st: LikelihoodSettings, fast: LikelihoodSettings, scale: float) -> None:
+    """Print how much the small-cone rule changes log p on the cloud and where sweeps peak."""
+    from ..body import DOF_INDEX
+    from ..vision.likelihood import likelihood_energies
+    from ..vision.outline import cone_outlines
+    obs = make_synthetic_observation(pose, body, cams, scale)
+    H, W = obs.fg.shape[1:]
+    l0, E0 = likelihood_energies(cones, body.radii, None, obs, st)
+    l1, E1 = likelihood_energies(cones, body.radii, None, obs, fast)
+    small = np.mean([(cone_outlines(cones[:100], body.radii, c, fast.ellipse_samples, fast.small_cone_px,
+                                    fast.small_cone_samples).samples < fast.ellipse_samples).mean()
+                     for c in obs.cameras])
+    spread = float(l0.max() - l0.min())
+    print(f"small-cone rule at {W}x{H} ({100 * small:.0f}% of cones small): max |d log p| / spread "
+          f"{np.abs(l1 - l0).max() / spread:.4f} (spread {spread:.1f}), max |dE| sil/bi/edge "
+          + "/".join(f"{v:.4f}" for v in np.abs(E1 - E0).max(axis=(0, 1)))
+          + f", argmax of the cloud {'same' if np.argmax(l0) == np.argmax(l1) else 'differs'}")
+    parts = []
+    for dof, step in SWEEPS:
+        k = DOF_INDEX[dof]
+        d = step * np.arange(-20, 21)
+        poses = np.tile(pose, (len(d), 1))
+        poses[:, k] += d
+        c = pose_cones(poses, body)
+        a0 = d[np.argmax(log_likelihood(c, body.radii, None, obs, st))]
+        a1 = d[np.argmax(log_likelihood(c, body.radii, None, obs, fast))]
+        parts.append(f"{dof} {a0:+g} -> {a1:+g}")
+    print("  sweep maximum (offset from the true pose, default -> rule): " + ", ".join(parts))
+
+
 def run(args) -> None:
     repeats = max(1, int(getattr(args, "repeats", 5) or 5))
     quick = bool(getattr(args, "quick", False))
@@ -91,14 +142,15 @@ def run(args) -> None:
           f"terms: bidirectional {st.bidirectional}, edge {st.edge}, silhouette {st.silhouette}; "
           f"M = {st.ellipse_samples}, K = {st.edge_samples}")
     med, mn = _times(lambda: pose_cones(poses, body), repeats)
-    print(f"{'FK + cones':<34} {1e3 * med:9.2f} ms ({1e3 * mn:.2f})")
+    print(f"{'FK + cones':<{LABEL}} {1e3 * med:9.2f} ms ({1e3 * mn:.2f})")
     cones = pose_cones(poses, body)
     Pr = min(REF_PARTICLES, P)
-    print(f"{'likelihood per frame':<34} {'kernel ms':>9}  {'(min)':>7} {'1-thr CPU':>9} {'cv2 ref ms':>11} "
+    print(f"{'likelihood per frame':<{LABEL}} {'kernel ms':>9}  {'(min)':>7} {'1-thr CPU':>9} {'cv2 ref ms':>11} "
           f"{'ratio':>7}")
-    rows = [(4, 0.5, st), (4, 0.25, st), (1, 0.5, st), (1, 0.25, st)]
+    fast = replace(st, small_cone_px=SMALL_CONE_PX, small_cone_samples=SMALL_CONE_SAMPLES)
+    rows = [(4, 0.5, st), (4, 0.5, fast), (4, 0.25, st), (4, 0.25, fast), (1, 0.5, st), (1, 0.25, st)]
     if not quick:
-        rows += [(4, 0.5, replace(st, edge=0.0)), (4, 0.5, replace(st, bidirectional=0.0)),
+        rows += [(1, 0.25, fast), (4, 0.5, replace(st, edge=0.0)), (4, 0.5, replace(st, bidirectional=0.0)),
                  (4, 0.25, replace(st, ellipse_samples=6)), (4, 0.25, replace(st, ellipse_samples=12))]
     for C, scale, s in rows:
         obs = make_synthetic_observation(pose, body, cams[:C], scale)
@@ -109,6 +161,7 @@ def run(args) -> None:
         ref, _ = _times(lambda: likelihood_reference(cones[:Pr], body.radii, valid, obs, s, rasterizer="cv2",
                                                      outlines="cv2"), max(1, repeats // 3))
         ref *= P / Pr
-        terms = "+".join(n for n, w in (("sil", s.silhouette), ("bi", s.bidirectional), ("edge", s.edge)) if w > 0)
-        label = f"{C} cam {W}x{H} {terms} M={s.ellipse_samples}"
-        print(f"{label:<34} {1e3 * med:9.2f}  {1e3 * mn:7.2f} {1e3 * cpu1:9.2f} {1e3 * ref:11.1f} {ref / med:7.0f}x")
+        label = _label(C, W, H, s)
+        print(f"{label:<{LABEL}} {1e3 * med:9.2f}  {1e3 * mn:7.2f} {1e3 * cpu1:9.2f} {1e3 * ref:11.1f} "
+              f"{ref / med:7.0f}x")
+    _rule_effect(body, pose, cams, cones, st, fast, 0.25)

@@ -17,16 +17,16 @@ front of camera c (a sample at z_c ≤ NEAR_PLANE_MM) gets E = 1 for every term 
 
 One kernel call (:func:`likelihood_kernel`) scores all particles over all cameras, parallel over
 chunks of particles, each chunk owning its scratch (hull buffers, scanline rows, a row bitmap):
-per camera it builds the 15 outlines and their bounding box, then (if the box meets the
-foreground's bounding box; otherwise |S∧F| = 0) scan-fills them into the bitmap and counts |S|
+per camera it builds the 15 outlines (:func:`~fasttrack.vision.outline.split_hull`, which also
+gives the two bridges that are the long sides), scan-fills them into the bitmap and counts |S|
 and |S∧F| by popcount against the packed foreground rows (:mod:`fasttrack.vision.raster`), and
 sums the chamfer cost over the long sides. Results do not depend on the thread count (chunks are
 scheduled dynamically, SCHEDULE_CHUNKS at a time, so that a thread slowed by other load does not
-hold up the frame).
+hold up the frame). With ``small_cone_px`` > 0 a cone whose pixel radius is below it is outlined
+with ``small_cone_samples`` points per ellipse (:func:`~fasttrack.vision.outline.cone_pixel_radius`).
 
 :class:`FrameObservation` caches, per frame, what the kernel reads: packed cameras, packed
-foreground rows, |F| and the foreground's bounding box per camera, and the chamfer cost table
-for a given d_max.
+foreground rows and |F| per camera, and the chamfer cost table for a given d_max.
 """
 from __future__ import annotations
 
@@ -41,9 +41,10 @@ from numba import prange
 from .._jit import pjit
 from ..errors import InputError
 from .camera import Camera
-from .outline import check_cones, ellipse_table, long_sides, project_cone, two_polygon_hull
+from .outline import (bridge_sides, check_cones, cone_pixel_radius, ellipse_table, long_sides, project_cone,
+                      split_hull)
 from .project import DISTORTED, pack_cameras
-from .raster import count_bits, foreground_bits, polygon_bits, word_range
+from .raster import count_bits, foreground_bits, union_bits
 from .settings import CHUNK, SCHEDULE_CHUNKS, LikelihoodSettings
 
 
@@ -52,8 +53,8 @@ class PreparedObservation(NamedTuple):
     cams: np.ndarray      # (C, N_CAM) packed cameras
     fbits: np.ndarray     # (C, H, ⌈W/64⌉) uint64 packed rows of F
     f_count: np.ndarray   # (C,) int64 |F|
-    f_box: np.ndarray     # (C, 4) float64 (x0, x1, y0, y1) inclusive pixel bounds of F (empty: x0 > x1)
-    cost: np.ndarray      # (C, H, W) float64 min(dt, d_max)² / d_max²
+    cost: np.ndarray      # (C, H, W) float64 min(dt, d_max)² / d_max² (a view of cost_flat)
+    cost_flat: np.ndarray  # (C·H·W + 1,) float64 the costs, then 1 (the cost of a sample off the image)
 
 
 @dataclass(eq=False)
@@ -104,36 +105,40 @@ class FrameObservation:
             F = self.fg != 0
             fbits = foreground_bits(F)
             f_count = F.sum(axis=(1, 2)).astype(np.int64)
-            box = np.empty((F.shape[0], 4))
-            for c in range(F.shape[0]):
-                cols = np.flatnonzero(F[c].any(axis=0))
-                rows = np.flatnonzero(F[c].any(axis=1))
-                box[c] = (cols[0], cols[-1], rows[0], rows[-1]) if cols.size else (1.0, 0.0, 1.0, 0.0)
-            base = (pack_cameras(self.cameras), fbits, f_count, box)
+            base = (pack_cameras(self.cameras), fbits, f_count)
             self._cache["base"] = base
         key = ("cost", float(d_max))
         cost = self._cache.get(key)
         if cost is None:
             d = np.minimum(self.edge_dt.astype(np.float64), float(d_max))
-            cost = np.ascontiguousarray((d * d) / (float(d_max) * float(d_max)))
+            flat = np.empty(d.size + 1)
+            flat[:-1] = ((d * d) / (float(d_max) * float(d_max))).ravel()
+            flat[-1] = 1.0
+            cost = (flat[:-1].reshape(d.shape), flat)
             self._cache = {k: v for k, v in self._cache.items() if k == "base"}   # one d_max at a time
             self._cache[key] = cost
-        return PreparedObservation(base[0], base[1], base[2], base[3], cost)
+        return PreparedObservation(base[0], base[1], base[2], cost[0], cost[1])
 
 
 @pjit
-def likelihood_kernel(cones, radii, valid, cams, fbits, f_count, f_box, cost, cosp, sinp, K, weights,
-                      inv_s2, need_sil, need_edge, energies, logp):
-    """Score cones (P,S,4,3) in all cameras → energies (P,C,3) = (E_sil, E_bi, E_edge), logp (P,).
+def likelihood_kernel(cones, radii, valid, cams, H, W, fbits, f_count, cost, cosp, sinp, cosq, sinq, small_px, K,
+                      weights, inv_s2, need_sil, need_edge, energies, logp):
+    """Score cones (P,S,4,3) in all cameras (images H×W) → energies (P,C,3) = (E_sil, E_bi, E_edge),
+    logp (P,).
 
-    Parallel over chunks of CHUNK particles (module docstring); invalid particles get −inf and NaN.
+    fbits (C·H·NW,) are the flat packed foreground rows of all cameras, cost (C·H·W + 1,) the flat
+    chamfer costs followed by a 1 (the cost of a sample off the image); (cosp, sinp) the ellipse
+    table, (cosq, sinq) the one of cones whose pixel radius is below small_px (0: none). Parallel
+    over chunks of CHUNK particles (module docstring); invalid particles get −inf and NaN.
     """
     P = cones.shape[0]
     S = cones.shape[1]
     C = cams.shape[0]
-    H = cost.shape[1]
-    W = cost.shape[2]
-    M = cosp.shape[0]
+    outside = C * H * W                             # the last entry of cost: 1, a sample off the image
+    NW = (W + 63) >> 6
+    uW = np.uint64(W)
+    uH = np.uint64(H)
+    M = max(cosp.shape[0], cosq.shape[0])
     V = 2 * M + 1
     n_chunks = (P + CHUNK - 1) // CHUNK
     for ch in prange(n_chunks):
@@ -145,9 +150,15 @@ def likelihood_kernel(cones, radii, valid, cams, fbits, f_count, f_box, cost, co
         hy = np.empty(S * V)
         hidx = np.empty(S * V, dtype=np.int64)
         nv = np.zeros(S, dtype=np.int64)
+        na = np.zeros(S, dtype=np.int64)
+        ms = np.zeros(S, dtype=np.int64)
         sides = np.zeros((2, 4))
+        eidx = np.empty(2 * K, dtype=np.int64)      # cost-table index of each chamfer sample of a cone
+        tk = np.empty(K)                            # chamfer sample positions t_k = (k + ½)/K
+        for k in range(K):
+            tk[k] = (k + 0.5) / K
         yc = np.empty(V, dtype=np.int64)
-        bits = np.zeros((H, fbits.shape[2]), dtype=np.uint64)
+        bits = np.zeros(H * NW, dtype=np.uint64)
         for p in range(ch * CHUNK, min(P, (ch + 1) * CHUNK)):
             if not valid[p]:
                 logp[p] = -np.inf
@@ -161,62 +172,58 @@ def likelihood_kernel(cones, radii, valid, cams, fbits, f_count, f_box, cost, co
                 cam = cams[c]
                 distorted = cam[DISTORTED] != 0.0
                 behind = False
-                bx0 = np.inf
-                bx1 = -np.inf
-                by0 = np.inf
-                by1 = -np.inf
                 for s in range(S):
-                    base = s * V
-                    if project_cone(cp, s, radii, cam, cosp, sinp, px, py) < 0:
+                    small = small_px > 0.0 and cone_pixel_radius(cp, s, radii, cam) < small_px
+                    tc = cosq if small else cosp
+                    ts = sinq if small else sinp
+                    if project_cone(cp, s, radii, cam, tc, ts, px, py) < 0:
                         behind = True
                         break
-                    n = two_polygon_hull(px, py, M, order, hx, hy, hidx, base, distorted)
+                    n, nas = split_hull(px, py, tc.shape[0], order, hx, hy, hidx, s * V, distorted)
                     nv[s] = n
-                    for i in range(base, base + n):
-                        bx0 = min(bx0, hx[i])
-                        bx1 = max(bx1, hx[i])
-                        by0 = min(by0, hy[i])
-                        by1 = max(by1, hy[i])
+                    na[s] = nas
+                    ms[s] = tc.shape[0]
                 e_sil = 1.0
                 e_bi = 1.0
                 e_edge = 1.0
                 if not behind:
                     fc = f_count[c]
-                    # |S∧F| = 0 (E_sil = 1) unless the particle's box meets the foreground's box
                     e_bi = 1.0 if fc > 0 else 0.5
-                    disjoint = (bx1 <= f_box[c, 0] or bx0 > f_box[c, 1] or by1 <= f_box[c, 2]
-                                or by0 > f_box[c, 3])
-                    if need_sil and fc > 0 and not disjoint:
-                        r0 = H
-                        r1 = 0
-                        for s in range(S):
-                            a, b = polygon_bits(hx, hy, s * V, nv[s], W, H, yc, bits)
-                            if a < b:
-                                r0 = min(r0, a)
-                                r1 = max(r1, b)
-                        w0, w1 = word_range(bx0, bx1, W)
-                        tot, sf = count_bits(bits, fbits[c], r0, r1, w0, w1)
+                    if need_sil and fc > 0:
+                        r0, r1 = union_bits(hx, hy, nv, V, W, H, yc, bits)
+                        tot = 0
+                        sf = 0
+                        if r0 < r1:
+                            tot, sf = count_bits(bits, fbits, c * H * NW, r0 * NW, r1 * NW)
                         e_sil = (tot - sf) / tot if tot > 0 else 1.0
                         e_bi = 0.5 * e_sil + 0.5 * (fc - sf) / fc
                     if need_edge:
                         acc = 0.0
                         m = 0
+                        c0 = c * H * W
                         for s in range(S):
-                            ns = long_sides(hx, hy, hidx, s * V, nv[s], M, sides)
+                            if na[s] > 0:
+                                ns = bridge_sides(hx, hy, s * V, nv[s], na[s], sides)
+                            else:
+                                ns = long_sides(hx, hy, hidx, s * V, nv[s], ms[s], sides)
+                            # the cost-table index of every sample (a branch-free loop LLVM vectorises;
+                            # outside the image: the entry `outside`, which holds 1), then their sum
+                            # in sample order
                             for q in range(ns):
                                 x0 = sides[q, 0]
                                 y0 = sides[q, 1]
                                 dx = sides[q, 2] - x0
                                 dy = sides[q, 3] - y0
                                 for k in range(K):
-                                    t = (k + 0.5) / K
-                                    ix = math.floor(x0 + t * dx + 0.5)
+                                    t = tk[k]
+                                    ix = math.floor(x0 + t * dx + 0.5)        # nearest pixel
                                     iy = math.floor(y0 + t * dy + 0.5)
-                                    if ix >= 0 and ix < W and iy >= 0 and iy < H:
-                                        acc += cost[c, iy, ix]
-                                    else:
-                                        acc += 1.0
-                                    m += 1
+                                    # as unsigned, a negative coordinate is also ≥ W (≥ H)
+                                    inside = (np.uint64(ix) < uW) & (np.uint64(iy) < uH)
+                                    eidx[q * K + k] = c0 + iy * W + ix if inside else outside
+                            for i in range(ns * K):
+                                acc += cost[np.uint64(eidx[i])]
+                            m += ns * K
                         if m > 0:
                             e_edge = acc / m
                 energies[p, c, 0] = e_sil
@@ -242,14 +249,23 @@ def _run(cones, radii, valid, obs: FrameObservation, settings: LikelihoodSetting
     v = v & np.isfinite(c).all(axis=(1, 2, 3))
     prep = obs.prepared(settings.d_max)
     cosp, sinp = ellipse_table(settings.ellipse_samples)
+    cosq, sinq = ellipse_table(settings.small_cone_samples)
+    small_px = float(settings.small_cone_px)
+    if not small_px >= 0.0:
+        raise InputError(f"likelihood.small_cone_px: expected a pixel radius >= 0, got {settings.small_cone_px}")
+    if small_px > 0.0 and cosq.shape[0] > cosp.shape[0]:
+        raise InputError(f"likelihood.small_cone_samples ({settings.small_cone_samples}) must not exceed "
+                         f"ellipse_samples ({settings.ellipse_samples}); lower it or set small_cone_px: 0")
     energies = np.empty((P, len(obs.cameras), 3))
     logp = np.empty(P)
+    H, W = obs.shape[1:]
     # dynamic scheduling in small chunks: a thread delayed by other load does not hold up the frame
     prev = numba.set_parallel_chunksize(SCHEDULE_CHUNKS)
     try:
-        likelihood_kernel(c, r, v, prep.cams, prep.fbits, prep.f_count, prep.f_box, prep.cost, cosp, sinp,
-                          int(settings.edge_samples), np.array(settings.weights, dtype=np.float64),
-                          1.0 / float(settings.sigma) ** 2, bool(need_sil), bool(need_edge), energies, logp)
+        likelihood_kernel(c, r, v, prep.cams, H, W, prep.fbits.reshape(-1), prep.f_count, prep.cost_flat,
+                          cosp, sinp, cosq, sinq, small_px, int(settings.edge_samples),
+                          np.array(settings.weights, dtype=np.float64), 1.0 / float(settings.sigma) ** 2,
+                          bool(need_sil), bool(need_edge), energies, logp)
     finally:
         numba.set_parallel_chunksize(prev)
     return logp, energies

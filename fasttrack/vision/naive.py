@@ -3,6 +3,8 @@
 Slow, obviously correct versions used by the tests and the benchmark:
 
 * :func:`cone_points` — the 2M projected end-ellipse samples of every cone (NumPy, Camera.project).
+* :func:`cone_pixel_radius`, :func:`cone_samples` — the small-cone size rule (points per ellipse of
+  every cone), the same arithmetic as :func:`fasttrack.vision.outline.cone_pixel_radius`.
 * :func:`polygon_mask` — full-frame mask of one convex polygon with the pixel rule of
   :mod:`fasttrack.vision.raster`, by rows in NumPy; :func:`union_mask` for several.
 * :func:`cv2_union_mask` — the same silhouette drawn with ``cv2.fillConvexPoly`` (sub-pixel shift).
@@ -40,6 +42,32 @@ def cone_points(cones, radii, camera: Camera, M: int) -> tuple[np.ndarray, np.nd
         pts.append(X)
     X = np.concatenate(pts, axis=2)
     return camera.project(X), camera.to_camera(X)[..., 2]
+
+
+def cone_pixel_radius(cones, radii, camera: Camera) -> np.ndarray:
+    """(P,S) pixel radius ρ = max_e f·max(a_e, b_e)/z_e of every cone (+inf where an end centre has
+    z_e ≤ NEAR_PLANE_MM); f = max(f_x, f_y), z_e = R[2]·p_e + T[2] evaluated left to right, as the kernel."""
+    c, r = check_cones(cones, radii)
+    f = max(float(camera.fc[0]), float(camera.fc[1]))
+    R, T = camera.R, camera.T
+    rho = np.zeros(c.shape[:2])
+    for e in range(2):
+        X, Y, Z = c[:, :, e, 0], c[:, :, e, 1], c[:, :, e, 2]
+        z = R[2, 0] * X + R[2, 1] * Y + R[2, 2] * Z + T[2]
+        m = np.maximum(r[:, 2 * e], r[:, 2 * e + 1])[None, :]
+        with np.errstate(divide="ignore", invalid="ignore"):
+            re = np.where(z > NEAR_PLANE_MM, f * m / z, np.inf)
+        rho = np.maximum(rho, re)
+    return rho
+
+
+def cone_samples(cones, radii, camera: Camera, M: int, small_cone_px: float = 0.0,
+                 small_cone_samples: int = 4) -> np.ndarray:
+    """(P,S) points per end ellipse of every cone: ``small_cone_samples`` where
+    :func:`cone_pixel_radius` < ``small_cone_px`` (0: never), else M."""
+    if not small_cone_px > 0:
+        return np.full(check_cones(cones, radii)[0].shape[:2], int(M))
+    return np.where(cone_pixel_radius(cones, radii, camera) < small_cone_px, int(small_cone_samples), int(M))
 
 
 def polygon_mask(poly, height: int, width: int) -> np.ndarray:
@@ -98,14 +126,18 @@ def cv2_union_mask(polygons, height: int, width: int, shift: int = CV2_SHIFT) ->
     return m
 
 
-def cv2_outlines(cones, radii, camera: Camera, M: int):
+def cv2_outlines(cones, radii, camera: Camera, M: int, small_cone_px: float = 0.0, small_cone_samples: int = 4):
     """Outlines with NumPy projection and cv2.convexHull: list (P) of lists (S) of (polygon (n,2) or
-    None when behind the camera, long sides (k, 2, 2))."""
-    uv, z = cone_points(cones, radii, camera, M)
+    None when behind the camera, long sides (k, 2, 2)); a cone of :func:`cone_samples` m uses m
+    points per end ellipse."""
+    counts = cone_samples(cones, radii, camera, M, small_cone_px, small_cone_samples)
+    proj = {m: cone_points(cones, radii, camera, int(m)) for m in np.unique(counts)}
     out = []
-    for p in range(uv.shape[0]):
+    for p in range(counts.shape[0]):
         row = []
-        for s in range(uv.shape[1]):
+        for s in range(counts.shape[1]):
+            m = int(counts[p, s])
+            uv, z = proj[m]
             if not np.all(z[p, s] > NEAR_PLANE_MM):
                 row.append((None, np.zeros((0, 2, 2))))
                 continue
@@ -114,7 +146,7 @@ def cv2_outlines(cones, radii, camera: Camera, M: int):
             poly = pts[idx]
             if _signed_area(poly) < 0:
                 poly, idx = poly[::-1], idx[::-1]
-            end = idx >= M
+            end = idx >= m
             nxt = np.roll(np.arange(len(idx)), -1)
             br = np.flatnonzero(end != end[nxt])
             L = np.linalg.norm(poly[nxt[br]] - poly[br], axis=1)
@@ -131,8 +163,8 @@ def _signed_area(poly) -> float:
     return 0.5 * float(np.sum(x * np.roll(y, -1) - np.roll(x, -1) * y))
 
 
-def _kernel_outlines(cones, radii, camera, M):
-    o: Outlines = cone_outlines(cones, radii, camera, M)
+def _kernel_outlines(cones, radii, camera, M, small_cone_px=0.0, small_cone_samples=4):
+    o: Outlines = cone_outlines(cones, radii, camera, M, small_cone_px, small_cone_samples)
     out = []
     for p in range(o.hulls.shape[0]):
         row = []
@@ -161,7 +193,8 @@ def side_points(sides, K: int) -> np.ndarray:
 
 def likelihood_reference(cones, radii, valid, obs: FrameObservation, settings: LikelihoodSettings,
                          rasterizer: str = "numpy", outlines: str = "kernel") -> tuple[np.ndarray, np.ndarray]:
-    """Reference log p (P,) and energies (P, C, 3) = (E_sil, E_bi, E_edge) from full-frame masks.
+    """Reference log p (P,) and energies (P, C, 3) = (E_sil, E_bi, E_edge) from full-frame masks
+    (with the settings' small-cone rule, :func:`cone_samples`).
 
     ``rasterizer``: "numpy" (the raster pixel rule; equals the kernel exactly on the same polygons)
     or "cv2" (cv2.fillConvexPoly). ``outlines``: "kernel" (fasttrack.vision.outline) or "cv2"
@@ -179,7 +212,8 @@ def likelihood_reference(cones, radii, valid, obs: FrameObservation, settings: L
         nF = int(F.sum())
         H, W = F.shape
         cost = edge_cost_table(obs.edge_dt[ci], settings.d_max)
-        outl = (_kernel_outlines if outlines == "kernel" else cv2_outlines)(c, r, cam, M)
+        outl = (_kernel_outlines if outlines == "kernel" else cv2_outlines)(c, r, cam, M, settings.small_cone_px,
+                                                                            settings.small_cone_samples)
         for p in range(P):
             if not valid[p]:
                 continue

@@ -16,15 +16,21 @@ its outline's Bresenham pixels, so it differs from this rule on boundary pixels 
 :mod:`fasttrack.vision.naive` has a plain NumPy version of this rule and the cv2 form.)
 
 Counts. A particle's silhouette S is the union of its polygons. Each polygon's row spans
-[⌈x_l⌉, ⌈x_r⌉) are OR-ed into a per-thread row bitmap (bit x mod 64 of word x div 64, only the
-rows and words of the particle's bounding box are touched), so the union needs no span sorting
-or merging; then per 64-pixel word ``|S| += popcount(s)`` and ``|S∧F| += popcount(s & f)``
-against the packed foreground bits (:func:`foreground_bits`), O(1) per word — the bitwise
-counterpart of per-row prefix sums (measured faster here than sorted span lists with integral
-rows). |S∧¬F| = |S| − |S∧F|, |F∧¬S| = |F| − |S∧F|. No full frame is allocated per particle.
+[⌈x_l⌉, ⌈x_r⌉) are OR-ed into a per-thread flat row bitmap (row y is the NW = ⌈W/64⌉ words
+y·NW …; bit x mod 64 of word x div 64), so the union needs no span sorting or merging; then per
+64-pixel word of the rows touched ``|S| += popcount(s)`` and ``|S∧F| += popcount(s & f)`` against
+the packed foreground bits (:func:`foreground_bits`), O(1) per word — the bitwise counterpart of
+per-row prefix sums (measured faster here than sorted span lists with integral rows). Whole rows
+are counted, a contiguous loop that LLVM vectorises (AVX-512 ``vpopcntq``), rather than the words
+of a bounding box. |S∧¬F| = |S| − |S∧F|, |F∧¬S| = |F| − |S∧F|. No full frame is allocated per
+particle.
+
+Speed notes (measured, kept): all polygons of an item are filled in one call (:func:`union_bits`)
+with a single exit and unsigned indices, so no reference counting and no negative-index
+wrap-around is left in its loops (a per-polygon call cost 8 atomic reference-count updates).
 
 * :func:`popcount64` — LLVM ``ctpop`` intrinsic.
-* :func:`polygon_bits`, :func:`count_bits`, :func:`bits_to_mask` — serial njit workers.
+* :func:`union_bits`, :func:`count_bits`, :func:`bits_to_mask` — serial njit workers.
 * :func:`counts_kernel`, :func:`raster_kernel` — parallel drivers (per-item).
 * :func:`silhouette_counts`, :func:`rasterize`, :func:`foreground_bits` — public.
 """
@@ -58,167 +64,153 @@ def popcount64(typingctx, x):
     return types.int64(x), codegen
 
 
-@njit
-def _or_span(bits, ry, a, b):
-    """Set bits a … b (inclusive, 0 ≤ a ≤ b) of bitmap row ry."""
-    wa = a >> 6
-    wb = b >> 6
-    ma = ALL_ONES << np.uint64(a & 63)
-    mb = ALL_ONES >> np.uint64(63 - (b & 63))
-    if wa == wb:
-        bits[ry, wa] |= ma & mb
-    else:
-        bits[ry, wa] |= ma
-        for w in range(wa + 1, wb):
-            bits[ry, w] = ALL_ONES
-        bits[ry, wb] |= mb
+@njit(error_model="numpy")
+def union_bits(hx, hy, nv, V, W, H, yc, bits):
+    """OR the pixels of the S convex polygons (hx, hy)[s·V : s·V + nv[s]] into the flat row bitmap
+    ``bits`` (H·NW,), NW = ⌈W/64⌉ (row y holds words y·NW … y·NW + NW − 1); returns the row range
+    [r0, r1) touched (r0 ≥ r1: none).
 
-
-@njit
-def polygon_bits(hx, hy, base, n, W, H, yc, bits):
-    """OR the pixels of the convex polygon (hx, hy)[base:base+n] into the row bitmap ``bits`` (H, NW).
-
-    Walks the right chain (forward from the top vertex) and the left chain (backward) row by
-    row; ``yc`` (≥ n,) int64 is scratch for the vertices' ⌈v⌉. Rows are clipped to [0, H),
-    columns to [0, W). Returns the row range (r0, r1) it touched (r0 ≥ r1: none).
+    Per polygon: walks the right chain (forward from the top vertex) and the left chain (backward)
+    row by row; rows are clipped to [0, H), columns to [0, W); ``yc`` (≥ max nv,) int64 is scratch
+    for the vertices' ⌈v⌉. One call per item (its polygons in one loop), with unsigned indices
+    (no wrap-around arithmetic) and a single exit, so that no reference counting is left in it.
     """
-    if n < 3:
-        return 0, 0
-    top = 0
-    ymin = hy[base]
-    ymax = hy[base]
-    for i in range(n):
-        y = hy[base + i]
-        yc[i] = math.ceil(y)
-        if y < ymin:
-            ymin = y
-            top = i
-        if y > ymax:
-            ymax = y
-    r0 = max(math.ceil(ymin), 0)
-    r1 = min(math.ceil(ymax), H)
-    if r0 >= r1:
-        return 0, 0
+    NW = (W + 63) >> 6
     fW = float(W)
-    # current right edge R_i → R_i+1 (forward) and left edge L_i−1 ← L_i (backward)
-    ir = top
-    jr = ir + 1 if ir + 1 < n else 0
-    while yc[jr] <= r0:
-        ir = jr
+    R0 = H
+    R1 = 0
+    for s in range(nv.shape[0]):
+        n = nv[np.uint64(s)]
+        if n < 3:
+            continue
+        base = s * V
+        top = 0
+        ymin = hy[np.uint64(base)]
+        ymax = ymin
+        for i in range(n):
+            y = hy[np.uint64(base + i)]
+            yc[np.uint64(i)] = math.ceil(y)
+            if y < ymin:
+                ymin = y
+                top = i
+            if y > ymax:
+                ymax = y
+        r0 = max(math.ceil(ymin), 0)
+        r1 = min(math.ceil(ymax), H)
+        if r0 >= r1:
+            continue
+        R0 = min(R0, r0)
+        R1 = max(R1, r1)
+        # current right edge R_i → R_i+1 (forward) and left edge L_i−1 ← L_i (backward)
+        ir = top
         jr = ir + 1 if ir + 1 < n else 0
-    xa_r = hx[base + ir]
-    ya_r = hy[base + ir]
-    sl_r = (hx[base + jr] - xa_r) / (hy[base + jr] - ya_r)
-    il = top
-    jl = il - 1 if il > 0 else n - 1
-    while yc[jl] <= r0:
-        il = jl
+        while yc[np.uint64(jr)] <= r0:
+            ir = jr
+            jr = ir + 1 if ir + 1 < n else 0
+        xa_r = hx[np.uint64(base + ir)]
+        ya_r = hy[np.uint64(base + ir)]
+        sl_r = (hx[np.uint64(base + jr)] - xa_r) / (hy[np.uint64(base + jr)] - ya_r)
+        il = top
         jl = il - 1 if il > 0 else n - 1
-    xa_l = hx[base + il]
-    ya_l = hy[base + il]
-    sl_l = (hx[base + jl] - xa_l) / (hy[base + jl] - ya_l)
-    for ry in range(r0, r1):
-        if ry >= yc[jr]:
-            while yc[jr] <= ry:
-                ir = jr
-                jr = ir + 1 if ir + 1 < n else 0
-            xa_r = hx[base + ir]
-            ya_r = hy[base + ir]
-            sl_r = (hx[base + jr] - xa_r) / (hy[base + jr] - ya_r)
-        if ry >= yc[jl]:
-            while yc[jl] <= ry:
-                il = jl
-                jl = il - 1 if il > 0 else n - 1
-            xa_l = hx[base + il]
-            ya_l = hy[base + il]
-            sl_l = (hx[base + jl] - xa_l) / (hy[base + jl] - ya_l)
-        xl = xa_l + (ry - ya_l) * sl_l
-        xr = xa_r + (ry - ya_r) * sl_r
-        a = math.ceil(min(max(xl, 0.0), fW))
-        b = math.ceil(min(max(xr, 0.0), fW)) - 1     # last pixel
-        if a <= b:
-            _or_span(bits, ry, a, b)
-    return r0, r1
+        while yc[np.uint64(jl)] <= r0:
+            il = jl
+            jl = il - 1 if il > 0 else n - 1
+        xa_l = hx[np.uint64(base + il)]
+        ya_l = hy[np.uint64(base + il)]
+        sl_l = (hx[np.uint64(base + jl)] - xa_l) / (hy[np.uint64(base + jl)] - ya_l)
+        row = r0 * NW
+        for ry in range(r0, r1):
+            if ry >= yc[np.uint64(jr)]:
+                while yc[np.uint64(jr)] <= ry:
+                    ir = jr
+                    jr = ir + 1 if ir + 1 < n else 0
+                xa_r = hx[np.uint64(base + ir)]
+                ya_r = hy[np.uint64(base + ir)]
+                sl_r = (hx[np.uint64(base + jr)] - xa_r) / (hy[np.uint64(base + jr)] - ya_r)
+            if ry >= yc[np.uint64(jl)]:
+                while yc[np.uint64(jl)] <= ry:
+                    il = jl
+                    jl = il - 1 if il > 0 else n - 1
+                xa_l = hx[np.uint64(base + il)]
+                ya_l = hy[np.uint64(base + il)]
+                sl_l = (hx[np.uint64(base + jl)] - xa_l) / (hy[np.uint64(base + jl)] - ya_l)
+            xl = xa_l + (ry - ya_l) * sl_l
+            xr = xa_r + (ry - ya_r) * sl_r
+            a = math.ceil(min(max(xl, 0.0), fW))
+            b = math.ceil(min(max(xr, 0.0), fW)) - 1     # last pixel
+            if a <= b:                                   # bits a … b of the row
+                wa = a >> 6
+                wb = b >> 6
+                ma = ALL_ONES << np.uint64(a & 63)
+                mb = ALL_ONES >> np.uint64(63 - (b & 63))
+                if wa == wb:
+                    bits[np.uint64(row + wa)] |= ma & mb
+                else:
+                    bits[np.uint64(row + wa)] |= ma
+                    for w in range(wa + 1, wb):
+                        bits[np.uint64(row + w)] = ALL_ONES
+                    bits[np.uint64(row + wb)] |= mb
+            row += NW
+    return R0, R1
 
 
-@njit
-def count_bits(bits, fbits, r0, r1, w0, w1):
-    """(|S|, |S∧F|) over rows [r0, r1) and words [w0, w1) of the bitmap S; clears what it reads."""
+@njit(error_model="numpy")
+def count_bits(bits, fbits, f0, lo, hi):
+    """(|S|, |S∧F|) over the words [lo, hi) of the flat bitmap S against the flat foreground words
+    fbits[f0 + lo : f0 + hi]; clears what it reads."""
     S = 0
     SF = 0
-    for ry in range(r0, r1):
-        for w in range(w0, w1):
-            s = bits[ry, w]
-            if s != 0:
-                S += popcount64(s)
-                SF += popcount64(s & fbits[ry, w])
-                bits[ry, w] = 0
+    for i in range(lo, hi):
+        s = bits[np.uint64(i)]
+        S += popcount64(s)
+        SF += popcount64(s & fbits[np.uint64(f0 + i)])
+        bits[np.uint64(i)] = 0
     return S, SF
 
 
 @njit
 def bits_to_mask(bits, r0, r1, mask):
-    """mask[y, x] = 1 where bit x of row y is set (rows [r0, r1)); clears the bitmap rows."""
+    """mask[y, x] = 1 where bit x of row y of the flat bitmap is set (rows [r0, r1)); clears them."""
+    W = mask.shape[1]
+    NW = (W + 63) >> 6
     for ry in range(r0, r1):
-        for w in range(bits.shape[1]):
-            s = bits[ry, w]
+        for w in range(NW):
+            s = bits[ry * NW + w]
             if s != 0:
                 for q in range(64):
                     if (s >> np.uint64(q)) & np.uint64(1):
                         mask[ry, w * 64 + q] = 1
-                bits[ry, w] = 0
-
-
-@njit
-def word_range(x0, x1, W):
-    """Words [w0, w1) of a bitmap row that hold the pixel columns of a box with x ∈ [x0, x1]."""
-    a = math.ceil(min(max(x0, 0.0), float(W)))
-    b = math.ceil(min(max(x1, 0.0), float(W)))
-    return a >> 6, (b + 63) >> 6
+                bits[ry * NW + w] = 0
 
 
 @njit
 def _load_item(hulls, nverts, n, hx, hy, V):
-    """Copy item n's hulls (S,V,2) into flat buffers (slot s at s·V); returns its x range."""
-    x0 = np.inf
-    x1 = -np.inf
+    """Copy item n's hulls (S,V,2) into flat buffers (slot s at s·V)."""
     for s in range(hulls.shape[1]):
         for i in range(max(nverts[n, s], 0)):
             hx[s * V + i] = hulls[n, s, i, 0]
             hy[s * V + i] = hulls[n, s, i, 1]
-            x0 = min(x0, hulls[n, s, i, 0])
-            x1 = max(x1, hulls[n, s, i, 0])
-    return x0, x1
-
-
-@njit
-def union_bits(hx, hy, nv, V, W, H, yc, bits):
-    """OR the S polygons (vertices at hx/hy[s·V : s·V + nv[s]]) into ``bits``; returns their row range [r0, r1)."""
-    r0 = H
-    r1 = 0
-    for s in range(nv.shape[0]):
-        a, b = polygon_bits(hx, hy, s * V, nv[s], W, H, yc, bits)
-        if a < b:
-            r0 = min(r0, a)
-            r1 = max(r1, b)
-    return r0, r1
 
 
 @pjit
 def counts_kernel(hulls, nverts, W, H, fbits, f_count, out):
-    """Union silhouettes of hulls (N,S,V,2) with nverts (N,S) → out (N,3) = (|S|, |S∧¬F|, |F∧¬S|)."""
+    """Union silhouettes of hulls (N,S,V,2) with nverts (N,S) against the flat foreground words
+    fbits (H·NW,) → out (N,3) = (|S|, |S∧¬F|, |F∧¬S|)."""
     N = hulls.shape[0]
     S = hulls.shape[1]
     V = hulls.shape[2]
+    NW = (W + 63) >> 6
     for n in prange(N):
         hx = np.empty(S * V)
         hy = np.empty(S * V)
         yc = np.empty(V, dtype=np.int64)
-        bits = np.zeros((H, fbits.shape[1]), dtype=np.uint64)
-        x0, x1 = _load_item(hulls, nverts, n, hx, hy, V)
+        bits = np.zeros(H * NW, dtype=np.uint64)
+        _load_item(hulls, nverts, n, hx, hy, V)
         r0, r1 = union_bits(hx, hy, nverts[n], V, W, H, yc, bits)
-        w0, w1 = word_range(x0, x1, W)
-        tot, sf = count_bits(bits, fbits, r0, r1, w0, w1)
+        tot = 0
+        sf = 0
+        if r0 < r1:
+            tot, sf = count_bits(bits, fbits, 0, r0 * NW, r1 * NW)
         out[n, 0] = tot
         out[n, 1] = tot - sf
         out[n, 2] = f_count - sf
@@ -236,7 +228,7 @@ def raster_kernel(hulls, nverts, masks):
         hx = np.empty(S * V)
         hy = np.empty(S * V)
         yc = np.empty(V, dtype=np.int64)
-        bits = np.zeros((H, (W + 63) // 64), dtype=np.uint64)
+        bits = np.zeros(H * ((W + 63) // 64), dtype=np.uint64)
         _load_item(hulls, nverts, n, hx, hy, V)
         r0, r1 = union_bits(hx, hy, nverts[n], V, W, H, yc, bits)
         bits_to_mask(bits, r0, r1, masks[n])
@@ -305,5 +297,5 @@ def silhouette_counts(hulls, nverts, fg) -> np.ndarray:
     if f.ndim != 2:
         raise InputError(f"fg: expected a (H, W) foreground mask, got shape {f.shape}")
     out = np.empty((h.shape[0], 3), dtype=np.int64)
-    counts_kernel(h, nv, f.shape[1], f.shape[0], foreground_bits(f), int((f != 0).sum()), out)
+    counts_kernel(h, nv, f.shape[1], f.shape[0], foreground_bits(f).ravel(), int((f != 0).sum()), out)
     return out

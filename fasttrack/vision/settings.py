@@ -18,7 +18,10 @@ numeric constants of the vision kernels.
     ``observe.scale``); the observation's distance transform should be truncated at ≥ d_max.
     ``ellipse_samples`` M is the number of points per end ellipse of a cone (its outline is the
     convex hull of 2M projected points); ``edge_samples`` the number of chamfer points per long
-    side of each outline.
+    side of each outline. Size rule (off by default): a cone whose pixel radius ρ = max over its
+    ends of f·max(a_e, b_e)/z_e (f = max(f_x, f_y), z_e the depth of the end centre) is below
+    ``small_cone_px`` is outlined with ``small_cone_samples`` points per ellipse instead of M
+    (the κ area correction follows the count; a 4-gon is within about a quarter of ρ of its ellipse).
 """
 from __future__ import annotations
 
@@ -71,6 +74,9 @@ class LikelihoodSettings:
     d_max: float = bounded(6.0, gt=0, doc="chamfer truncation, pixels at the observation scale")
     ellipse_samples: int = bounded(8, ge=4, le=32, doc="points per end ellipse of a cone (M)")
     edge_samples: int = bounded(5, ge=1, le=64, doc="chamfer points per long side of an outline")
+    small_cone_px: float = bounded(0.0, ge=0, doc="a cone whose end ellipses are both smaller than this radius "
+                                                   "in pixels uses small_cone_samples points per ellipse (0: off)")
+    small_cone_samples: int = bounded(4, ge=3, le=32, doc="points per end ellipse of a small cone (<= ellipse_samples)")
 
     @property
     def weights(self) -> tuple[float, float, float]:
