@@ -365,11 +365,12 @@ def test_same_seed_same_result_at_1_and_2_threads(kind):
 # the tracker's pose likelihood (fasttrack.tracking.scoring)
 # ----------------------------------------------------------------------------------------------
 
-def test_fused_pose_likelihood_equals_the_vision_one():
+def test_pose_likelihood_equals_fk_cones_validity_then_the_image_likelihood():
+    from fasttrack.body.kinematics import cones, forward_kinematics, validity
     from fasttrack.body.model import body_from_lengths, rest_pose
-    from fasttrack.tracking.scoring import PoseLikelihood, pose_log_likelihood
+    from fasttrack.tracking.scoring import PoseLikelihood
     from fasttrack.vision.camera import look_at
-    from fasttrack.vision.likelihood import pose_log_likelihood as vision_pose_log_likelihood
+    from fasttrack.vision.likelihood import log_likelihood, pose_log_likelihood
     from fasttrack.vision.naive import make_synthetic_observation
     from fasttrack.vision.settings import LikelihoodSettings
     body = body_from_lengths(1750.0)
@@ -378,7 +379,9 @@ def test_fused_pose_likelihood_equals_the_vision_one():
     obs = make_synthetic_observation(x, body, cams, scale=0.25)
     poses = x + np.random.default_rng(0).normal(0, 0.15, (64, 40)) * np.r_[[300.0] * 3, [1.0] * 37]
     st = LikelihoodSettings()
-    want = vision_pose_log_likelihood(poses, body, obs, st)
+    R, t = forward_kinematics(poses, body)
+    c = cones(R, t, body)
+    want = log_likelihood(c, body.radii, validity(poses, body, c), obs, st)       # three separate kernels
     assert np.isfinite(want).any() and not np.isfinite(want).all()
     np.testing.assert_array_equal(pose_log_likelihood(poses, body, obs, st), want)
     lik = PoseLikelihood(body, st)

@@ -135,7 +135,7 @@ class _ReferenceBaseline:
 
 
 class _ReferenceScorer:
-    """vision.likelihood.pose_log_likelihood (FK, cones, validity as three kernels) with the scorer's timers."""
+    """FK, cones and validity as three kernels, then the image likelihood, with the scorer's timers (the old pipeline)."""
 
     def __init__(self, body, settings):
         self.body = body

@@ -49,10 +49,3 @@ class PoseLikelihood:
     def bind(self, obs):
         """The likelihood callable ``loglik(poses) -> (P,)`` of one frame (what a filter takes)."""
         return lambda poses: self.score(poses, obs)
-
-
-def pose_log_likelihood(poses, body, obs, settings) -> np.ndarray:
-    """log p(y | x) (P,) of poses (P,40); bit-identical to vision.likelihood.pose_log_likelihood."""
-    from ..vision.likelihood import log_likelihood
-    c, v = pose_cones_validity(poses, body)
-    return log_likelihood(c, body.radii, v, obs, settings)

@@ -288,8 +288,8 @@ def likelihood_energies(cones, radii, valid, obs: FrameObservation,
 
 
 def pose_log_likelihood(poses, body, obs: FrameObservation, settings: LikelihoodSettings) -> np.ndarray:
-    """log p(y | x) (P,) of 40-D poses (P,40): FK → cones → validity → :func:`log_likelihood` (−inf if invalid)."""
-    from ..body.kinematics import cones, forward_kinematics, validity
-    R, t = forward_kinematics(poses, body)
-    c = cones(R, t, body)
-    return log_likelihood(c, body.radii, validity(poses, body, c), obs, settings)
+    """log p(y | x) (P,) of 40-D poses (P,40): FK + cones + validity in one pass
+    (:func:`fasttrack.body.kinematics.pose_cones_validity`) → :func:`log_likelihood` (−inf if invalid)."""
+    from ..body.kinematics import pose_cones_validity
+    c, v = pose_cones_validity(poses, body)
+    return log_likelihood(c, body.radii, v, obs, settings)
