@@ -8,7 +8,7 @@ from fasttrack.errors import InputError
 from fasttrack.models import kernels as kn, naive
 from fasttrack.models.model import MotionModel
 from fasttrack.models.params import init_params
-from fasttrack.models.predict import generate, predict, predict_keys
+from fasttrack.models.predict import _predict_kernel as predict_kernel, generate, predict, predict_keys
 from fasttrack.models.settings import ModelSettings
 
 TWO = min(2, numba.config.NUMBA_NUM_THREADS)
@@ -147,3 +147,25 @@ def test_predict_input_errors():
         predict(p, rng.normal(size=(4, 6)), 0, 1.0, rng)
     x, k = predict(p, np.zeros((0, 6)), 5, 1.0, rng)
     assert x.shape == (0, 3) and k.shape == (0,)
+
+
+@pytest.mark.parametrize("precision", ["float64", "float32"])
+def test_predict_kernel_does_not_depend_on_the_block_partition(precision):
+    p, rng = random_model(3, 5, 9, 2, seed=14)
+    P = 19
+    hist = rng.normal(size=(P, 10))
+    keys = rng.integers(0, 2 ** 64, size=P, dtype=np.uint64)
+    dt = np.dtype(precision)
+    W = p.W.astype(dt)
+    Wt = np.ascontiguousarray(W.transpose(0, 2, 1))
+    hA, hB = kn.history_products(p, hist)
+    outs = []
+    for nblk in (1, 3, P):
+        x, comp = np.empty((P, 5), dt), np.empty(P, np.int64)
+        predict_kernel(hist[:, :5].astype(dt), hA, hB, p.C, p.Dh.reshape(-1), W, Wt, kn.concat_weights(W), keys, 8,
+                       1.0, nblk, x, comp)
+        outs.append((x, comp))
+    for x, comp in outs[1:]:
+        assert np.array_equal(x, outs[0][0]) and np.array_equal(comp, outs[0][1])
+    x, comp = predict_keys(p, hist, 8, 1.0, keys, precision)
+    assert np.array_equal(x, outs[0][0].astype(np.float64)) and np.array_equal(comp, outs[0][1])

@@ -296,3 +296,28 @@ def test_single_blas_thread_restores_the_count():
         inside = a @ a
     assert get() == n
     np.testing.assert_allclose(inside, a @ a, rtol=1e-12, atol=1e-12)
+
+
+@pytest.mark.parametrize("labelled", [False, True])
+def test_fused_kernel_does_not_depend_on_the_block_partition(labelled):
+    """Any number of blocks (one window each, all in one, uneven) gives the same bits, ĉ of k± included."""
+    K, D, H, N, B, M = 3, 5, 9, 2, 23, 3
+    p, rng = random_model(K, D, H, N, seed=17)
+    X, Hh = rng.normal(size=(B, D)), rng.normal(size=(B, N * D))
+    labels = rng.integers(0, K, B) if labelled else np.full(B, -1)
+    keys = tr.draw_keys(rng, B)
+    hA, hB = kn.history_products(p, Hh)
+    outs = []
+    for nblk in (1, 2, 5, B):
+        o = [np.empty(B, np.int64), np.empty((B, H)), np.empty((B, D)), np.empty(B, np.int64), np.empty((B, H)),
+             np.empty((B, D)), np.empty((B, D))]
+        tr._cd_fused(X, hA, hB, p.C, p.Dh.reshape(-1), p.W, p.Wt(), kn.concat_weights(p.W), labels, keys, M, 2.0,
+                     nblk, *o)
+        outs.append(o)
+    for o in outs[1:]:
+        assert all(np.array_equal(a, b) for a, b in zip(outs[0], o))
+    chat, _ = p.history_terms(Hh)
+    rows = np.arange(B)
+    assert np.array_equal(outs[0][5], chat[rows, outs[0][0]]) and np.array_equal(outs[0][6], chat[rows, outs[0][3]])
+    st = tr.cd_statistics(p, X, Hh, labels, keys, M, 2.0, "blas")
+    assert np.array_equal(st.cpos, chat[rows, st.kpos]) and np.array_equal(st.cneg, chat[rows, st.kneg])

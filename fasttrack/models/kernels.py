@@ -31,12 +31,26 @@ SplitMix64 (Steele, Lea & Flood 2014) applied to ``key_p + c·γ``, mapped to [0
 bits. Keys are drawn from the caller's ``numpy.random.Generator``. One Gibbs step ``s`` of an item
 uses counters ``s·(H+1)`` (component draw) and ``s·(H+1) + 1 + j`` (hidden unit j); see
 :func:`step_counter`. :func:`uniforms_numpy` computes the same numbers with NumPy (tests, references).
+
+The parallel kernels work on blocks of ≤ :data:`BLOCK` items (:func:`n_blocks`, as many per thread).
+Within a block the hidden inputs of all K components are one product with the concatenated weights
+W_cat (D, K·H) (:func:`concat_weights`), taken in column tiles of :data:`HI_TILE` whose eight-row
+slices every item of the block uses while they sit in L1 (:func:`hidden_inputs_block`). ĉ, d̂ are
+formed per block from the GEMMs h A_cat, h B_cat (:func:`history_products`, :func:`history_block`).
+Every item's sums are formed in one fixed order, so results depend neither on the block partition
+nor on the thread count. The partial sums of :func:`softplus_sum` and :func:`half_sq_dist` run on
+LLVM vectors (:func:`_softplus_lanes`, :func:`_sq_lanes`): the scalar loops' operations, lane by lane.
 """
 from __future__ import annotations
 
 import math
+import threading
 
+import numba
 import numpy as np
+from llvmlite import ir
+from numba.core import cgutils, types
+from numba.extending import intrinsic
 
 from .._jit import njit
 
@@ -171,38 +185,223 @@ def exp_neg_abs_auto(a, lo, hi, e):
         exp_neg_abs(a, lo, hi, e)
 
 
+# ----------------------------------------------------------------------------------------------
+# partial sums in LLVM vectors
+# ----------------------------------------------------------------------------------------------
+# softplus_sum and half_sq_dist keep 8 (4) partial sums, lane r taking the terms r, r + 8, ... in
+# order. LLVM will not vectorise such lanes from scalar code without fastmath (it does not seed its
+# SLP vectoriser at loop-carried values), so the loops over whole groups are written here as LLVM
+# IR on <4 x double> vectors: the same IEEE operations in the same order, lane by lane, hence the
+# same bits as the scalar loops (float32 inputs are widened exactly, as Numba's scalar code does).
+
+def _is_c1d(t) -> bool:
+    return (isinstance(t, types.Array) and t.ndim == 1 and t.layout == "C"
+            and t.dtype in (types.float32, types.float64))
+
+
+def _vec4_loader(context, builder, aty, arr, lo):
+    """load(off, dtype_out): <4 x ·> from arr[lo + off .. lo + off + 4) (1-D C array, no bounds check)."""
+    ary = context.make_array(aty)(context, builder, arr)
+    base = cgutils.get_item_pointer(context, builder, aty, ary, [lo], wraparound=False)
+    elem = context.get_value_type(aty.dtype)
+    vptr = ir.VectorType(elem, 4).as_pointer()
+    align = context.get_abi_sizeof(elem)
+
+    def load(off, widen):
+        v = builder.load(builder.bitcast(builder.gep(base, [off]), vptr), align=align)
+        return builder.fpext(v, ir.VectorType(ir.DoubleType(), 4)) if widen and aty.dtype == types.float32 else v
+    return load
+
+
+def _lane_loop(builder, n, init, body):
+    """for t in range(n): accs = body(t, accs), on LLVM values (phis); returns the final accs."""
+    i64 = ir.IntType(64)
+    pre = builder.basic_block
+    loop = builder.append_basic_block("lanes.loop")
+    done = builder.append_basic_block("lanes.done")
+    builder.cbranch(builder.icmp_signed(">", n, ir.Constant(i64, 0)), loop, done)
+    builder.position_at_end(loop)
+    t = builder.phi(i64)
+    accs = [builder.phi(v.type) for v in init]
+    new = body(t, accs)
+    t1 = builder.add(t, ir.Constant(i64, 1))
+    end = builder.basic_block
+    builder.cbranch(builder.icmp_signed("<", t1, n), loop, done)
+    t.add_incoming(ir.Constant(i64, 0), pre)
+    t.add_incoming(t1, end)
+    out = []
+    for acc, v0, v1 in zip(accs, init, new):
+        acc.add_incoming(v0, pre)
+        acc.add_incoming(v1, end)
+    builder.position_at_end(done)
+    for v0, v1 in zip(init, new):
+        ph = builder.phi(v0.type)
+        ph.add_incoming(v0, pre)
+        ph.add_incoming(v1, end)
+        out.append(ph)
+    return out
+
+
+def _vec4(builder, vals):
+    v = ir.Constant(ir.VectorType(ir.DoubleType(), 4), ir.Undefined)
+    for r, x in enumerate(vals):
+        v = builder.insert_element(v, x, ir.Constant(ir.IntType(32), r))
+    return v
+
+
+def _lanes(builder, vecs):
+    return [builder.extract_element(v, ir.Constant(ir.IntType(32), r)) for v in vecs for r in range(4)]
+
+
+@intrinsic
+def _softplus_lanes(typingctx, a, e, lo, n8, s):
+    """Lanes r = 0..7 over the n8 groups of eight from a[lo], e[lo] (1-D C arrays), t = 0..n8−1 in order:
+    s_r ← s_r + max(a[lo+8t+r], 0) from the given s, p_r ← p_r · (1 + e[lo+8t+r]) from 1 (float64).
+    Returns (s_0..s_7, p_0..p_7)."""
+    if not (_is_c1d(a) and _is_c1d(e) and isinstance(lo, types.Integer) and isinstance(n8, types.Integer)
+            and isinstance(s, types.UniTuple) and s.count == 8 and s.dtype == types.float64):
+        return None
+    sig = types.UniTuple(types.float64, 16)(a, e, lo, n8, s)
+
+    def codegen(context, builder, sig, args):
+        i64 = ir.IntType(64)
+        v4 = ir.VectorType(ir.DoubleType(), 4)
+        zero = ir.Constant(v4, [0.0] * 4)
+        one = ir.Constant(v4, [1.0] * 4)
+        la = _vec4_loader(context, builder, sig.args[0], args[0], args[2])
+        le = _vec4_loader(context, builder, sig.args[1], args[1], args[2])
+        n = context.cast(builder, args[3], sig.args[3], types.int64)
+        s_in = [builder.extract_value(args[4], r) for r in range(8)]
+
+        def body(t, accs):
+            off = builder.mul(t, ir.Constant(i64, 8))
+            out = []
+            for h in range(2):
+                x = la(builder.add(off, ir.Constant(i64, 4 * h)), True)
+                out.append(builder.fadd(accs[h], builder.select(builder.fcmp_ordered(">", x, zero), x, zero)))
+            for h in range(2):
+                f = builder.fadd(one, le(builder.add(off, ir.Constant(i64, 4 * h)), True))
+                out.append(builder.fmul(accs[2 + h], f))
+            return out
+        res = _lane_loop(builder, n, [_vec4(builder, s_in[:4]), _vec4(builder, s_in[4:]), one, one], body)
+        return context.make_tuple(builder, sig.return_type, _lanes(builder, res))
+    return sig, codegen
+
+
+@intrinsic
+def _sq_lanes(typingctx, x, c, n4):
+    """Lanes r = 0..3 over the n4 groups of four of x − c (1-D C arrays of one dtype), in order:
+    s_r ← s_r + d·d with d = x[4t+r] − c[4t+r] in the arrays' dtype, s from 0 (float64)."""
+    if not (_is_c1d(x) and _is_c1d(c) and x.dtype == c.dtype and isinstance(n4, types.Integer)):
+        return None
+    sig = types.UniTuple(types.float64, 4)(x, c, n4)
+
+    def codegen(context, builder, sig, args):
+        i64 = ir.IntType(64)
+        v4 = ir.VectorType(ir.DoubleType(), 4)
+        izero = context.get_constant(types.intp, 0)
+        lx = _vec4_loader(context, builder, sig.args[0], args[0], izero)
+        lc = _vec4_loader(context, builder, sig.args[1], args[1], izero)
+        n = context.cast(builder, args[2], sig.args[2], types.int64)
+        widen = sig.args[0].dtype == types.float32
+
+        def body(t, accs):
+            off = builder.mul(t, ir.Constant(i64, 4))
+            d = builder.fsub(lx(off, False), lc(off, False))
+            sq = builder.fmul(d, d)
+            return [builder.fadd(accs[0], builder.fpext(sq, v4) if widen else sq)]
+        res = _lane_loop(builder, n, [ir.Constant(v4, [0.0] * 4)], body)
+        return context.make_tuple(builder, sig.return_type, _lanes(builder, res))
+    return sig, codegen
+
+
+#: the widest chunk of :func:`_rows_sum`, in vectors of 32 bytes (its accumulators stay in registers)
+ROWS_CHUNK = 8
+
+
+@intrinsic
+def _rows_sum(typingctx, x, c, Wt, idx, n):
+    """x[i] = c[i] + Σ over the rows Wt[idx[q]], q < n, four rows per pass ((w0 + w1) + (w2 + w3), passes
+    in order, the n mod 4 last rows one by one), for the columns i < D − D mod L taken in vectors of L
+    = 32 bytes: chunks of ROWS_CHUNK, then one of ROWS_CHUNK/2, ..., 1 vectors as D needs, each chunk
+    summed in registers over all the rows. x, c 1-D and Wt (H, D) 2-D C arrays of one dtype, idx int32.
+    Returns the columns done (the last D mod L are the caller's)."""
+    if not (_is_c1d(x) and _is_c1d(c) and x.dtype == c.dtype and isinstance(Wt, types.Array) and Wt.ndim == 2
+            and Wt.layout == "C" and Wt.dtype == x.dtype and isinstance(idx, types.Array) and idx.ndim == 1
+            and idx.layout == "C" and idx.dtype == types.int32 and isinstance(n, types.Integer)):
+        return None
+    sig = types.intp(x, c, Wt, idx, n)
+
+    def codegen(context, builder, sig, args):
+        i64 = ir.IntType(64)
+        elem = context.get_value_type(sig.args[0].dtype)
+        size = context.get_abi_sizeof(elem)
+        L = 32 // size
+        vptr = ir.VectorType(elem, L).as_pointer()
+        xa, ca, wa, ia = (context.make_array(t)(context, builder, v) for t, v in zip(sig.args[:4], args[:4]))
+        D = builder.extract_value(wa.shape, 1)
+        n = context.cast(builder, args[4], sig.args[4], types.int64)
+        n4 = builder.sdiv(n, ir.Constant(i64, 4))
+
+        def k(v):
+            return ir.Constant(i64, v)
+
+        def vload(ptr, off):
+            return builder.load(builder.bitcast(builder.gep(ptr, [off]), vptr), align=size)
+
+        def row(q):                                 # &Wt[idx[q], 0]
+            j = builder.sext(builder.load(builder.gep(ia.data, [q])), i64)
+            return builder.gep(wa.data, [builder.mul(j, D)])
+
+        def chunks(col0, count, nv):
+            """``count`` chunks of nv vectors from column col0 on."""
+            def chunk(t, _):
+                col = builder.add(col0, builder.mul(t, k(nv * L)))
+                offs = [builder.add(col, k(v * L)) for v in range(nv)]
+
+                def four(u, accs):
+                    r = [row(builder.add(builder.mul(u, k(4)), k(m))) for m in range(4)]
+                    return [builder.fadd(a_, builder.fadd(builder.fadd(vload(r[0], o), vload(r[1], o)),
+                                                         builder.fadd(vload(r[2], o), vload(r[3], o))))
+                            for a_, o in zip(accs, offs)]
+
+                def one(u, accs):
+                    r = row(builder.add(builder.mul(n4, k(4)), u))
+                    return [builder.fadd(a_, vload(r, o)) for a_, o in zip(accs, offs)]
+                acc = _lane_loop(builder, n4, [vload(ca.data, o) for o in offs], four)
+                acc = _lane_loop(builder, builder.sub(n, builder.mul(n4, k(4))), acc, one)
+                for a_, o in zip(acc, offs):
+                    builder.store(a_, builder.bitcast(builder.gep(xa.data, [o]), vptr), align=size)
+                return []
+            _lane_loop(builder, count, [], chunk)
+            return builder.add(col0, builder.mul(count, k(nv * L)))
+
+        nvec = builder.sdiv(D, k(L))
+        col = chunks(k(0), builder.sdiv(nvec, k(ROWS_CHUNK)), ROWS_CHUNK)
+        nv = ROWS_CHUNK // 2
+        while nv >= 1:                              # the rest of nvec in binary: one chunk of each needed size
+            has = builder.zext(builder.icmp_signed("!=", builder.and_(nvec, k(nv)), k(0)), i64)
+            col = chunks(col, has, nv)
+            nv //= 2
+        return col
+    return sig, codegen
+
+
 @njit
 def softplus_sum(a, e, lo, hi):
-    """Σ_{i∈[lo,hi)} softplus(a_i) = Σ max(a_i, 0) + log Π (1 + e_i), e = exp(−|a|) (8 partial sums and
-    products over 0-based views in ``range`` loops, so LLVM drops Numba's negative-index checks)."""
+    """Σ_{i∈[lo,hi)} softplus(a_i) = Σ max(a_i, 0) + log Π (1 + e_i), e = exp(−|a|) (a, e 1-D C arrays):
+    8 partial sums and products (lane r the terms lo + r, lo + r + 8, ...; :func:`_softplus_lanes`),
+    the products restarted every PROD_BLOCK terms, the remainder of a block in lane 0."""
     s0 = s1 = s2 = s3 = s4 = s5 = s6 = s7 = 0.0
     logp = 0.0
     for b0 in range(lo, hi, PROD_BLOCK):
         b1 = min(b0 + PROD_BLOCK, hi)
+        n8 = (b1 - b0) // 8
+        # for t < n8, r < 8: s_r += max(a[b0+8t+r], 0); p_r *= 1 + e[b0+8t+r] (p_r from 1)
+        s0, s1, s2, s3, s4, s5, s6, s7, p0, p1, p2, p3, p4, p5, p6, p7 = _softplus_lanes(
+            a, e, b0, n8, (s0, s1, s2, s3, s4, s5, s6, s7))
         av = a[b0:b1]
         ev = e[b0:b1]
-        n8 = (b1 - b0) // 8
-        p0 = p1 = p2 = p3 = p4 = p5 = p6 = p7 = 1.0
-        for t in range(n8):
-            i = 8 * t
-            x0, x1, x2, x3 = av[i], av[i + 1], av[i + 2], av[i + 3]
-            x4, x5, x6, x7 = av[i + 4], av[i + 5], av[i + 6], av[i + 7]
-            s0 += x0 if x0 > 0.0 else 0.0
-            s1 += x1 if x1 > 0.0 else 0.0
-            s2 += x2 if x2 > 0.0 else 0.0
-            s3 += x3 if x3 > 0.0 else 0.0
-            s4 += x4 if x4 > 0.0 else 0.0
-            s5 += x5 if x5 > 0.0 else 0.0
-            s6 += x6 if x6 > 0.0 else 0.0
-            s7 += x7 if x7 > 0.0 else 0.0
-            p0 *= 1.0 + ev[i]
-            p1 *= 1.0 + ev[i + 1]
-            p2 *= 1.0 + ev[i + 2]
-            p3 *= 1.0 + ev[i + 3]
-            p4 *= 1.0 + ev[i + 4]
-            p5 *= 1.0 + ev[i + 5]
-            p6 *= 1.0 + ev[i + 6]
-            p7 *= 1.0 + ev[i + 7]
         for i in range(8 * n8, b1 - b0):
             x0 = av[i]
             s0 += x0 if x0 > 0.0 else 0.0
@@ -213,27 +412,14 @@ def softplus_sum(a, e, lo, hi):
 
 @njit
 def half_sq_dist(x, c):
-    """½‖x − c‖² (4 partial sums)."""
+    """½‖x − c‖² (x, c 1-D C arrays of one dtype): 4 partial sums (lane r the terms r, r + 4, ...;
+    :func:`_sq_lanes`), the remainder in lane 0."""
     n = x.shape[0]
-    s0 = 0.0
-    s1 = 0.0
-    s2 = 0.0
-    s3 = 0.0
-    i = 0
-    while i + 4 <= n:
-        d0 = x[i] - c[i]
-        d1 = x[i + 1] - c[i + 1]
-        d2 = x[i + 2] - c[i + 2]
-        d3 = x[i + 3] - c[i + 3]
-        s0 += d0 * d0
-        s1 += d1 * d1
-        s2 += d2 * d2
-        s3 += d3 * d3
-        i += 4
-    while i < n:
+    n4 = n // 4
+    s0, s1, s2, s3 = _sq_lanes(x, c, n4)          # for t < n4, r < 4: s_r += (x[4t+r] − c[4t+r])²
+    for i in range(4 * n4, n):
         d = x[i] - c[i]
         s0 += d * d
-        i += 1
     return 0.5 * (((s0 + s1) + (s2 + s3)))
 
 
@@ -278,7 +464,10 @@ def component_energies(x, chat, dhat, W, a, e, F):
 
 @njit
 def draw_component(F, tau, u):
-    """k with probability ∝ exp(−(F_k − min F)/τ): the first k with u·Σw < Σ_{l≤k} w_l."""
+    """k with probability ∝ w_k = exp(−(F_k − min F)/τ): the first k with u·Σw < Σ_{l≤k} w_l.
+
+    F (K,) is overwritten by the weights w.
+    """
     K = F.shape[0]
     fmin = F[0]
     for k in range(1, K):
@@ -286,12 +475,14 @@ def draw_component(F, tau, u):
             fmin = F[k]
     total = 0.0
     for k in range(K):
-        total += math.exp(-(F[k] - fmin) / tau)
+        w = math.exp(-(F[k] - fmin) / tau)
+        F[k] = w
+        total += w
     t = u * total
     c = 0.0
     last = 0
     for k in range(K):
-        w = math.exp(-(F[k] - fmin) / tau)
+        w = F[k]
         c += w
         if w > 0.0:
             last = k
@@ -334,6 +525,19 @@ def sample_hidden(prob, key, c0, idx):
 
 
 @njit
+def probs_and_sample(a, e, off, H, prob, key, c0, idx):
+    """:func:`hidden_probs` into prob and :func:`sample_hidden` from it, in one pass; returns n."""
+    av = a[off:off + H]
+    ev = e[off:off + H]
+    for j in range(H):
+        num = 1.0 if av[j] >= 0.0 else ev[j]
+        pj = num / (1.0 + ev[j])
+        prob[j] = pj
+        idx[j] = 1 if uniform(key, c0 + j) < pj else 0
+    return compact_active(idx, H)
+
+
+@njit
 def sample_hidden_from(a, e, off, H, key, c0, idx):
     """:func:`sample_hidden` with σ(a[off+j]) = num/(1 + e) from e = exp(−|a|), compared as
     u·(1 + e) < num (no division); the draws go to idx first (a vectorisable pass), then idx is
@@ -349,70 +553,160 @@ def sample_hidden_from(a, e, off, H, key, c0, idx):
 @njit
 def visible_mean(chat_k, Wt_k, idx, n, x):
     """x = ĉ_k + W_k z = ĉ_k + Σ_{j active} (W_kᵀ)[j] over the n active units idx[:n], four rows per pass
-    (added in idx order, pairwise within a pass; vectorised along D)."""
+    (added in idx order, pairwise within a pass): the columns in vectors by :func:`_rows_sum`, the
+    last D mod L here in the same order."""
     D = Wt_k.shape[1]
-    for i in range(D):
+    i0 = _rows_sum(x, chat_k, Wt_k, idx, n)       # columns < i0: the loops below, in vector registers
+    for i in range(i0, D):
         x[i] = chat_k[i]
+    if i0 == D:
+        return
     q = 0
     while q + 4 <= n:
         w0, w1, w2, w3 = Wt_k[idx[q]], Wt_k[idx[q + 1]], Wt_k[idx[q + 2]], Wt_k[idx[q + 3]]
-        for i in range(D):
+        for i in range(i0, D):
             x[i] += (w0[i] + w1[i]) + (w2[i] + w3[i])
         q += 4
     while q < n:
         w = Wt_k[idx[q]]
-        for i in range(D):
+        for i in range(i0, D):
             x[i] += w[i]
         q += 1
 
 
-@njit
-def hidden_inputs_block(xs, nb, dhat, W, a):
-    """a[q, k·H:(k+1)·H] = xs[q] W_k + d̂[q, k] for items q < nb and every k.
+# ----------------------------------------------------------------------------------------------
+# blocks of items: the all-component hidden inputs and the component draw
+# ----------------------------------------------------------------------------------------------
 
-    Items share each pass over eight rows of W_k (kept in L1 while the nb items use them), so W is
-    read from L2 once per block instead of once per item; each item's sums are formed in the same
-    order as :func:`hidden_input`, so the result does not depend on the block size.
-    """
+#: items per block of the parallel kernels at most (they share each pass over W; any value gives the same result)
+BLOCK = 16
+#: columns of the concatenated weights per tile of :func:`hidden_inputs_block` (8 rows of the tile and the
+#: tile of every item's inputs stay in L1; any value gives the same result)
+HI_TILE = 256
+
+
+def concat_weights(W) -> np.ndarray:
+    """W_cat (D, K·H), C-contiguous, with W_cat[i, k·H + j] = W[k, i, j] (for K = 1 a view of W[0])."""
     K, D, H = W.shape
-    for k in range(K):
-        off = k * H
+    return np.ascontiguousarray(W.transpose(1, 0, 2).reshape(D, K * H))
+
+
+_WORK = threading.local()
+
+
+def workspace(name: str, shape, dtype=np.float64) -> np.ndarray:
+    """A C-contiguous scratch array of ``shape``, reused by later calls in this thread with the same
+    name (its contents are then overwritten). Fresh large arrays cost page faults on every call
+    (glibc returns freed heap tops to the system), which for K = 10 took a tenth of a training step."""
+    n = int(np.prod(shape))
+    cache = _WORK.__dict__
+    buf = cache.get(name)
+    if buf is None or buf.size < n or buf.dtype != dtype:
+        buf = cache[name] = np.empty(max(n, 1), dtype)
+    return buf[:n].reshape(shape)
+
+
+def history_products(params, h, reuse: bool = False) -> tuple[np.ndarray, np.ndarray]:
+    """hA (P, K·D) = h A_cat and hB (P, K·H) = h B_cat for histories h (P, N·D) C-contiguous float64:
+    the GEMMs of :meth:`~fasttrack.models.params.Params.history_terms` (same operands, same bits), so
+    ĉ = hA + C and d̂ = hB + Dh there equal :func:`history_block` here. ``reuse``: into
+    :func:`workspace` arrays (valid until the next call of this thread)."""
+    K, D, H = params.W.shape
+    ND = params.A.shape[1]
+    P = h.shape[0]
+    if not reuse:
+        return h @ params.A.transpose(1, 0, 2).reshape(ND, K * D), h @ params.B.transpose(1, 0, 2).reshape(ND, K * H)
+    A2 = workspace("A_cat", (ND, K * D))
+    B2 = workspace("B_cat", (ND, K * H))
+    np.copyto(A2.reshape(ND, K, D), params.A.transpose(1, 0, 2))
+    np.copyto(B2.reshape(ND, K, H), params.B.transpose(1, 0, 2))
+    hA = workspace("hA", (P, K * D))
+    hB = workspace("hB", (P, K * H))
+    np.matmul(h, A2, out=hA)
+    np.matmul(h, B2, out=hB)
+    return hA, hB
+
+
+@njit
+def history_block(hA, hB, C, Dh, p0, nb, ch, dh):
+    """ĉ and d̂ of items p0 .. p0+nb−1 in the block's dtype: ch[q, k] = hA[p0+q, k·D:(k+1)·D] + C_k
+    (nb, K, D) and dh[q] = hB[p0+q] + Dh (K·H,) flattened (see :func:`history_products`)."""
+    K, D = C.shape
+    KH = dh.shape[1]
+    for q in range(nb):
+        hq = hA[p0 + q]
+        for k in range(K):
+            for i in range(D):
+                ch[q, k, i] = hq[k * D + i] + C[k, i]
+        bq = hB[p0 + q]
+        dq = dh[q]
+        for j in range(KH):
+            dq[j] = bq[j] + Dh[j]
+
+
+def n_blocks(n: int) -> int:
+    """Blocks for n items in a parallel kernel: a multiple of the Numba thread count (each thread gets
+    as many), each of ≤ BLOCK items (see :func:`block_start`)."""
+    T = numba.get_num_threads()
+    return max(min(n, T * ((n + T * BLOCK - 1) // (T * BLOCK))), 1)
+
+
+@njit
+def block_start(b, n, nblk):
+    """First item of block b when n items are split into nblk blocks of ⌊n/nblk⌋ or ⌈n/nblk⌉ items."""
+    return (b * n) // nblk
+
+
+@njit
+def hidden_inputs_block(xs, nb, dhat, Wc, a):
+    """a[q] = xs[q] W_cat + d̂[q] for items q < nb: every component's hidden input at once, with W_cat
+    (D, K·H) from :func:`concat_weights` and d̂ (≥ nb, K·H) the rows of (P, K, H) flattened.
+
+    Columns go in tiles of HI_TILE; within a tile the items share each pass over eight rows of W_cat
+    (held in L1 with the tile of every item's inputs), so W is read from L2 once per block instead of
+    once per item. Each item's sums are formed in the same order as :func:`hidden_input`, so the
+    result depends neither on the block nor on the tile size.
+    """
+    D, KH = Wc.shape
+    for j0 in range(0, KH, HI_TILE):
+        j1 = min(j0 + HI_TILE, KH)
+        T = j1 - j0
         for q in range(nb):
-            dq = dhat[q, k]
-            aq = a[q, off:off + H]         # 0-based views: no negative-index checks in the loops
-            for j in range(H):
+            aq = a[q, j0:j1]               # 0-based views: no negative-index checks in the loops
+            dq = dhat[q, j0:j1]
+            for j in range(T):
                 aq[j] = dq[j]
         i = 0
         while i + 8 <= D:
-            Wk = W[k]
-            w0, w1, w2, w3, w4, w5, w6, w7 = Wk[i], Wk[i + 1], Wk[i + 2], Wk[i + 3], Wk[i + 4], Wk[i + 5], \
-                Wk[i + 6], Wk[i + 7]
+            w0, w1, w2, w3 = Wc[i, j0:j1], Wc[i + 1, j0:j1], Wc[i + 2, j0:j1], Wc[i + 3, j0:j1]
+            w4, w5, w6, w7 = Wc[i + 4, j0:j1], Wc[i + 5, j0:j1], Wc[i + 6, j0:j1], Wc[i + 7, j0:j1]
             for q in range(nb):
                 xq = xs[q]
                 x0, x1, x2, x3 = xq[i], xq[i + 1], xq[i + 2], xq[i + 3]
                 x4, x5, x6, x7 = xq[i + 4], xq[i + 5], xq[i + 6], xq[i + 7]
-                aq = a[q, off:off + H]
-                for j in range(H):
+                aq = a[q, j0:j1]
+                for j in range(T):
                     aq[j] += (((x0 * w0[j] + x1 * w1[j]) + (x2 * w2[j] + x3 * w3[j]))
                               + ((x4 * w4[j] + x5 * w5[j]) + (x6 * w6[j] + x7 * w7[j])))
             i += 8
         while i < D:
-            w = W[k, i]
+            w = Wc[i, j0:j1]
             for q in range(nb):
                 xi = xs[q, i]
-                aq = a[q, off:off + H]
-                for j in range(H):
+                aq = a[q, j0:j1]
+                for j in range(T):
                     aq[j] += xi * w[j]
             i += 1
 
 
 @njit
-def block_components(xs, nb, chat, dhat, W, a, e, F, tau, keys, c, fixed, ks):
+def block_components(xs, nb, chat, dhat, W, Wc, a, e, F, tau, keys, c, fixed, ks):
     """One component draw for items q < nb of a block at visibles xs (Appendix steps 1 and 5).
 
     Fills a (all k, or only the fixed ones when every item of the block has one), e = exp(−|a|)
     (for the k used) and ks[q]: 0 if K = 1, ``fixed[q]`` if ≥ 0 (a labelled positive phase), else
-    a draw from p(q | x, h) at τ with uniform counter ``c``.
+    a draw from p(q | x, h) at τ with uniform counter ``c``. d̂ is (≥ nb, K·H) (see
+    :func:`hidden_inputs_block`); F (≥ nb, K) is scratch (left holding the draw's weights).
     """
     K, D, H = W.shape
     all_fixed = K > 1
@@ -421,9 +715,10 @@ def block_components(xs, nb, chat, dhat, W, a, e, F, tau, keys, c, fixed, ks):
             all_fixed = False
     if all_fixed:                  # a labelled positive phase: only each item's own component is needed
         for q in range(nb):
-            hidden_input(xs[q], dhat[q, fixed[q]], W[fixed[q]], a[q], fixed[q] * H)
+            k = fixed[q]
+            hidden_input(xs[q], dhat[q, k * H:(k + 1) * H], W[k], a[q], k * H)
     else:
-        hidden_inputs_block(xs, nb, dhat, W, a)
+        hidden_inputs_block(xs, nb, dhat, Wc, a)
     for q in range(nb):
         if K == 1:
             exp_neg_abs_auto(a[q], 0, H, e[q])
@@ -435,11 +730,8 @@ def block_components(xs, nb, chat, dhat, W, a, e, F, tau, keys, c, fixed, ks):
         else:
             aq = a[q]
             eq = e[q]
+            Fq = F[q]
             exp_neg_abs_auto(aq, 0, K * H, eq)
             for k in range(K):
-                F[q, k] = half_sq_dist(xs[q], chat[q, k]) - softplus_sum(aq, eq, k * H, (k + 1) * H)
-            ks[q] = draw_component(F[q], tau, uniform(keys[q], c))
-
-
-#: items per block of the parallel kernels (they share each pass over W; any value gives the same result)
-BLOCK = 8
+                Fq[k] = half_sq_dist(xs[q], chat[q, k]) - softplus_sum(aq, eq, k * H, (k + 1) * H)
+            ks[q] = draw_component(Fq, tau, uniform(keys[q], c))

@@ -12,6 +12,7 @@ from typing import Optional
 import numpy as np
 
 from . import energy
+from .kernels import concat_weights
 from .params import Params
 from .settings import ModelSettings
 
@@ -55,11 +56,12 @@ class MotionModel:
     def dim(self) -> int:
         return self.params.D
 
-    def kernel_weights(self, precision: str = "float64") -> tuple[np.ndarray, np.ndarray]:
-        """(W (K,D,H), W_kᵀ (K,H,D)) in ``precision``, cached (a trained model's parameters do not change)."""
+    def kernel_weights(self, precision: str = "float64") -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(W (K,D,H), W_kᵀ (K,H,D), W_cat (D,K·H)) in ``precision``, cached (a trained model's parameters
+        do not change); W_cat[i, k·H + j] = W[k, i, j] (:func:`fasttrack.models.kernels.concat_weights`)."""
         if precision not in self._kernel_weights:
             W = self.params.W.astype(np.float32 if precision == "float32" else np.float64)
-            self._kernel_weights[precision] = (W, np.ascontiguousarray(W.transpose(0, 2, 1)))
+            self._kernel_weights[precision] = (W, np.ascontiguousarray(W.transpose(0, 2, 1)), concat_weights(W))
         return self._kernel_weights[precision]
 
     def __repr__(self):

@@ -9,12 +9,14 @@ x_p ~ p(x | h_p) approximately by G alternating Gibbs steps started at x = x_{t�
                       x = ĉ_k + W_k z           (mean field, as in learning)
 
 and returns the last x and k. The history terms ĉ_k = C_k + h A_k and d̂_k = Dh_k + h B_k are
-computed once per particle (one GEMM each) before the loop; the loop is one parallel Numba
-kernel over particles (:func:`_predict_kernel`) whose random numbers are counter-based (one key
-per particle, counters of :func:`fasttrack.models.kernels.step_counter`), so the result does
-not depend on the thread count; in float64 (the default) it equals
-:func:`fasttrack.models.naive.predict` fed the same numbers. A float32 kernel is available
-(``model.settings.precision``); it halves the cost of the visible–hidden products only.
+computed once per particle (one GEMM each for h A, h B before the loop, the biases added per block);
+the loop is one parallel Numba kernel over blocks of particles (:func:`_predict_kernel`) whose random
+numbers are counter-based (one key per particle, counters of
+:func:`fasttrack.models.kernels.step_counter`), so the result does not depend on the thread count;
+in float64 (the default) it equals :func:`fasttrack.models.naive.predict` fed the same numbers. A
+float32 kernel is available (``model.settings.precision``): the visible–hidden products, the exp
+and the visible means run on twice the lanes (``fasttrack bench models`` prints both, and how often
+their samples agree on the same random numbers).
 :func:`generate` rolls the prediction forward T frames to synthesise motion.
 """
 from __future__ import annotations
@@ -29,30 +31,34 @@ from .params import Params, single_blas_thread
 
 
 @pjit
-def _predict_kernel(x0, chat, dhat, W, Wt, keys, G, tau, x_out, comp_out):
-    """G Gibbs alternations for every particle, in blocks of kn.BLOCK particles (parallel over
-    blocks; a block writes only its own rows, and a particle's numbers depend on its key alone)."""
+def _predict_kernel(x0, hA, hB, C, Dh, W, Wt, Wc, keys, G, tau, nblk, x_out, comp_out):
+    """G Gibbs alternations for every particle, in nblk = kn.n_blocks(P) blocks (parallel over blocks;
+    a block writes only its own rows, and a particle's numbers depend on its key alone, so any nblk
+    gives the same result). hA, hB (float64) from kn.history_products, C (K, D) and Dh flattened
+    (K·H,) float64; x0, W, Wt = W_kᵀ (K, H, D), Wc = kn.concat_weights(W) and x_out in the kernel's dtype."""
     P = x0.shape[0]
     K, D, H = W.shape
-    NB = kn.BLOCK
+    NB = (P + nblk - 1) // nblk
     free = np.full(NB, -1, np.int64)
-    for blk in prange((P + NB - 1) // NB):
-        p0 = blk * NB
-        nb = min(NB, P - p0)
+    for blk in prange(nblk):
+        p0 = kn.block_start(blk, P, nblk)
+        nb = kn.block_start(blk + 1, P, nblk) - p0
+        ch = np.empty((NB, K, D), W.dtype)
+        dh = np.empty((NB, K * H), W.dtype)
         a = np.empty((NB, K * H), W.dtype)
         e = np.empty((NB, K * H), W.dtype)
         F = np.empty((NB, K))
         idx = np.empty(H, np.int32)
         ks = np.empty(NB, np.int64)
         xs = x_out[p0:p0 + nb]
-        ch = chat[p0:p0 + nb]
         kb = keys[p0:p0 + nb]
+        kn.history_block(hA, hB, C, Dh, p0, nb, ch, dh)
         for q in range(nb):
             for i in range(D):
                 xs[q, i] = x0[p0 + q, i]
         for g in range(G):
             c = g * (H + 1)
-            kn.block_components(xs, nb, ch, dhat[p0:p0 + nb], W, a, e, F, tau, kb, c, free, ks)
+            kn.block_components(xs, nb, ch, dh, W, Wc, a, e, F, tau, kb, c, free, ks)
             for q in range(nb):
                 k = ks[q]
                 n = kn.sample_hidden_from(a[q], e[q], k * H, H, kb[q], c + 1, idx)
@@ -65,19 +71,19 @@ PRECISIONS = ("float64", "float32")
 
 
 def _kernel_arrays(model, precision: str):
-    """(params, W, Wᵀ) in the kernel's dtype (cached on a MotionModel)."""
+    """(params, W, Wᵀ, W_cat) in the kernel's dtype (cached on a MotionModel)."""
     if isinstance(model, Params):
         W = model.W if precision == "float64" else model.W.astype(np.float32)
-        return model, W, np.ascontiguousarray(W.transpose(0, 2, 1))
-    W, Wt = model.kernel_weights(precision)
-    return model.params, W, Wt
+        return model, W, np.ascontiguousarray(W.transpose(0, 2, 1)), kn.concat_weights(W)
+    W, Wt, Wc = model.kernel_weights(precision)
+    return model.params, W, Wt, Wc
 
 
 def predict_keys(model, hist_z, G: int, tau: float, keys, precision: str = "float64"):
     """:func:`predict` with explicit per-particle keys (uint64, (P,)) instead of a generator."""
     if precision not in PRECISIONS:
         raise InputError(f"predict: precision must be one of {', '.join(PRECISIONS)}, got {precision!r}")
-    params, W, Wt = _kernel_arrays(model, precision)
+    params, W, Wt, Wc = _kernel_arrays(model, precision)
     h = np.ascontiguousarray(hist_z, dtype=np.float64)
     if h.ndim != 2 or h.shape[1] != params.order * params.D:
         raise InputError(f"predict: history must have shape (P, order*D = {params.order * params.D}), "
@@ -93,14 +99,14 @@ def predict_keys(model, hist_z, G: int, tau: float, keys, precision: str = "floa
     if keys.shape != (P,):
         raise ValueError(f"predict_keys: keys must have shape ({P},), got {keys.shape}")
     dt = W.dtype
-    with single_blas_thread():                           # threaded, OpenBLAS starves the kernel's workers
-        chat, dhat = params.history_terms(h)             # float64 GEMMs, then the kernel's dtype
-    chat, dhat = chat.astype(dt, copy=False), dhat.astype(dt, copy=False)
     x0 = np.ascontiguousarray(h[:, :params.D], dtype=dt)
     x = np.empty((P, params.D), dt)
     comp = np.empty(P, dtype=np.int64)
     if P:
-        _predict_kernel(x0, chat, dhat, W, Wt, keys, int(G), float(tau), x, comp)
+        with single_blas_thread():                       # threaded, OpenBLAS starves the kernel's workers
+            hA, hB = kn.history_products(params, h, reuse=True)     # float64 GEMMs (ĉ, d̂ in the kernel)
+        _predict_kernel(x0, hA, hB, params.C, params.Dh.reshape(-1), W, Wt, Wc, keys, int(G), float(tau),
+                        kn.n_blocks(P), x, comp)
     return x.astype(np.float64, copy=False), comp
 
 

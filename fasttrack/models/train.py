@@ -25,9 +25,16 @@ and the update, with batch size n, rate ε (ε_A for A), momentum μ and decay �
 
 Mini-batches are windows in a fresh random order every epoch. The CD chain (steps 1–8) runs in
 one of two implementations with identical random numbers (counter-based, one key per window):
-``fused`` — a parallel Numba kernel over the windows (:func:`_cd_fused`); ``blas`` — NumPy over
-the whole mini-batch, one GEMM per Gibbs step (:func:`_cd_blas`). The statistics are then
-summed by GEMMs grouped per component (:func:`gradients`).
+``fused`` — a parallel Numba kernel over blocks of windows (:func:`_cd_fused`; every component's
+hidden inputs of a block in one pass over the concatenated weights, see
+:mod:`fasttrack.models.kernels`); ``blas`` — per Gibbs step one OpenBLAS GEMM for the hidden inputs
+of the whole mini-batch and every component, (B, D) @ (D, K·H), then a serial Numba pass over the
+windows with the fused kernel's helpers (:func:`_cd_blas`, :func:`_gibbs_rows`; no parallel region).
+The two differ only in the rounding of the hidden inputs (the GEMM's blocking and FMA): they take the
+same decisions unless a uniform falls within rounding of its probability and then agree to ~1e-15,
+not bit for bit, so the faster one is not picked per shape behind the default. On one
+thread ``blas`` is 1.1–1.2× faster (D = 40, H = 100, batch 100, CPU time); ``fused`` also uses the
+other cores. The statistics are then summed by GEMMs grouped per component (:func:`gradients`).
 """
 from __future__ import annotations
 
@@ -41,7 +48,6 @@ from typing import Callable, Optional
 
 import numpy as np
 from numba import prange
-from scipy.special import expit
 
 from .._jit import njit, pjit
 from ..errors import InputError, RunError
@@ -57,16 +63,20 @@ KERNELS = ("fused", "blas")
 # ----------------------------------------------------------------------------------------------
 
 @pjit
-def _cd_fused(X, chat, dhat, W, Wt, labels, keys, M, tau, kpos, ppos, xneg, kneg, pneg):
-    """Steps 1–8 for every window, in blocks of kn.BLOCK windows (parallel over blocks; a block
-    writes only its own rows of the outputs, and every window's numbers depend on its key alone)."""
+def _cd_fused(X, hA, hB, C, Dh, W, Wt, Wc, labels, keys, M, tau, nblk, kpos, ppos, xneg, kneg, pneg, cpos, cneg):
+    """Steps 1–8 for every window, in nblk = kn.n_blocks(B) blocks (parallel over blocks; a block writes
+    only its own rows of the outputs, and every window's numbers depend on its key alone, so any nblk
+    gives the same result). hA, hB from kn.history_products, Dh flattened (K·H,), Wc = kn.concat_weights(W),
+    Wt = W_kᵀ (K, H, D); cpos, cneg receive ĉ of k⁺ and of k⁻."""
     B = X.shape[0]
     K, D, H = W.shape
-    NB = kn.BLOCK
+    NB = (B + nblk - 1) // nblk
     free = np.full(NB, -1, np.int64)
-    for blk in prange((B + NB - 1) // NB):
-        b0 = blk * NB
-        nb = min(NB, B - b0)
+    for blk in prange(nblk):
+        b0 = kn.block_start(blk, B, nblk)
+        nb = kn.block_start(blk + 1, B, nblk) - b0
+        ch = np.empty((NB, K, D))
+        dh = np.empty((NB, K * H))
         a = np.empty((NB, K * H))
         e = np.empty((NB, K * H))
         F = np.empty((NB, K))
@@ -74,91 +84,95 @@ def _cd_fused(X, chat, dhat, W, Wt, labels, keys, M, tau, kpos, ppos, xneg, kneg
         na = np.empty(NB, np.int64)
         ks = np.empty(NB, np.int64)
         xs = xneg[b0:b0 + nb]
-        ch = chat[b0:b0 + nb]
         kb = keys[b0:b0 + nb]
+        kn.history_block(hA, hB, C, Dh, b0, nb, ch, dh)
         # steps 1-3: positive phase (component fixed to the label where labels >= 0)
-        kn.block_components(X[b0:b0 + nb], nb, ch, dhat[b0:b0 + nb], W, a, e, F, tau, kb, 0,
-                            labels[b0:b0 + nb], ks)
+        kn.block_components(X[b0:b0 + nb], nb, ch, dh, W, Wc, a, e, F, tau, kb, 0, labels[b0:b0 + nb], ks)
         for q in range(nb):
             k = ks[q]
             kpos[b0 + q] = k
-            kn.hidden_probs(a[q], e[q], k * H, H, ppos[b0 + q])
-            na[q] = kn.sample_hidden(ppos[b0 + q], kb[q], 1, idx[q])
+            cpos[b0 + q] = ch[q, k]
+            na[q] = kn.probs_and_sample(a[q], e[q], k * H, H, ppos[b0 + q], kb[q], 1, idx[q])
         # steps 4-7: M alternations
         for m in range(1, M + 1):
             c = m * (H + 1)
             for q in range(nb):
                 k = ks[q]
                 kn.visible_mean(ch[q, k], Wt[k], idx[q], na[q], xs[q])
-            kn.block_components(xs, nb, ch, dhat[b0:b0 + nb], W, a, e, F, tau, kb, c, free, ks)
+            kn.block_components(xs, nb, ch, dh, W, Wc, a, e, F, tau, kb, c, free, ks)
             for q in range(nb):
                 k = ks[q]
-                kn.hidden_probs(a[q], e[q], k * H, H, pneg[b0 + q])
                 if m < M:
-                    na[q] = kn.sample_hidden(pneg[b0 + q], kb[q], c + 1, idx[q])
+                    na[q] = kn.probs_and_sample(a[q], e[q], k * H, H, pneg[b0 + q], kb[q], c + 1, idx[q])
+                else:
+                    kn.hidden_probs(a[q], e[q], k * H, H, pneg[b0 + q])
         for q in range(nb):
             kneg[b0 + q] = ks[q]
+            cneg[b0 + q] = ch[q, ks[q]]
 
+
+# ----------------------------------------------------------------------------------------------
+# the CD-M chain: one BLAS GEMM per Gibbs step over the mini-batch
+# ----------------------------------------------------------------------------------------------
 
 @njit
-def _fill_uniforms(keys, steps, H, uq, uh):
-    kn.fill_step_uniforms(keys, steps, H, uq, uh)
+def _gibbs_rows(a, dh, x, chat, Wt, keys, c, tau, fixed, ks, e, F, prob, idx, sample):
+    """The rest of one Gibbs step after the GEMM a = x W_cat, window by window (serial, no parallel region):
+    a[b] += d̂[b]; the component ks[b] (``fixed[b]`` if ≥ 0, 0 if K = 1, else a draw at counter c from
+    F); prob[b] = p(z | x, h, k); if ``sample``: z with counters c + 1 + j (into idx[b]) and the mean-field
+    visible x[b] = ĉ_k + W_k z. The same helpers and numbers as the fused kernel, whose hidden inputs
+    differ from the GEMM's only by rounding."""
+    B, KH = a.shape
+    K, H, D = Wt.shape
+    for b in range(B):
+        ab = a[b]
+        db = dh[b]
+        for j in range(KH):
+            ab[j] += db[j]
+        eb = e[b]
+        if K == 1:
+            k = 0
+            kn.exp_neg_abs(ab, 0, H, eb)
+        elif fixed[b] >= 0:
+            k = fixed[b]
+            kn.exp_neg_abs(ab, k * H, (k + 1) * H, eb)
+        else:
+            kn.exp_neg_abs(ab, 0, KH, eb)
+            Fb = F[b]
+            for kk in range(K):
+                Fb[kk] = kn.half_sq_dist(x[b], chat[b, kk]) - kn.softplus_sum(ab, eb, kk * H, (kk + 1) * H)
+            k = kn.draw_component(Fb, tau, kn.uniform(keys[b], c))
+        ks[b] = k
+        if sample:
+            n = kn.probs_and_sample(ab, eb, k * H, H, prob[b], keys[b], c + 1, idx[b])
+            kn.visible_mean(chat[b, k], Wt[k], idx[b], n, x[b])
+        else:
+            kn.hidden_probs(ab, eb, k * H, H, prob[b])
 
 
-# ----------------------------------------------------------------------------------------------
-# the CD-M chain: NumPy / BLAS over the mini-batch
-# ----------------------------------------------------------------------------------------------
-
-def _draw_components(F, tau, u):
-    """Vectorised :func:`fasttrack.models.kernels.draw_component` over rows of F (n,K)."""
-    w = np.exp(-(F - F.min(axis=1, keepdims=True)) / tau)
-    c = np.cumsum(w, axis=1)
-    hit = (u * c[:, -1])[:, None] < c
-    k = np.argmax(hit, axis=1)
-    none = ~hit.any(axis=1)
-    if none.any():   # only by rounding: the last component with non-zero weight
-        k[none] = w.shape[1] - 1 - np.argmax((w[none] > 0)[:, ::-1], axis=1)
-    return k.astype(np.int64)
-
-
-def _cd_blas(params: Params, X, chat, dhat, labels, uq, uh, M, tau):
+def _cd_blas(params: Params, X, Hh, labels, keys, M, tau, Wt, kpos, ppos, xneg, kneg, pneg):
+    """Steps 1–8 with the hidden inputs of every window and component as one GEMM per Gibbs step,
+    (B, D) @ (D, K·H) with OpenBLAS, and the rest in :func:`_gibbs_rows`. Fills the outputs; returns
+    ĉ (B, K, D) (a :func:`~fasttrack.models.kernels.workspace` array)."""
     B = X.shape[0]
     K, D, H = params.W.shape
-    rows = np.arange(B)
-    W = params.W
-    Wcat = W.transpose(1, 0, 2).reshape(D, K * H)          # [i, k·H + j] = W[k, i, j]
-
-    def inputs_and_energies(x):
-        a = (x @ Wcat).reshape(B, K, H) + dhat
-        F = 0.5 * np.sum((x[:, None, :] - chat) ** 2, axis=2) - np.sum(np.logaddexp(0.0, a), axis=2)
-        return a, F
-
-    if K == 1:
-        a = (X @ W[0] + dhat[:, 0])[:, None, :]
-        k = np.zeros(B, dtype=np.int64)
-    else:
-        a, F = inputs_and_energies(X)
-        k = np.where(labels >= 0, labels, _draw_components(F, tau, uq[:, 0]))
-    kpos = k
-    ppos = expit(a[rows, k])
-    z = (uh[:, 0] < ppos).astype(np.float64)
-    x = X
-    p = ppos
-    for m in range(1, M + 1):
-        if K == 1:
-            x = z @ W[0].T + chat[:, 0]
-            a = (x @ W[0] + dhat[:, 0])[:, None, :]
-        else:
-            x = chat[rows, k].copy()
-            for kk in np.unique(k):
-                sel = k == kk
-                x[sel] += z[sel] @ W[kk].T
-            a, F = inputs_and_energies(x)
-            k = _draw_components(F, tau, uq[:, m])
-        p = expit(a[rows, k])
-        if m < M:
-            z = (uh[:, m] < p).astype(np.float64)
-    return kpos, ppos, np.ascontiguousarray(x), k, p
+    Wc = kn.concat_weights(params.W)
+    hA, hB = kn.history_products(params, Hh, reuse=True)
+    ch = kn.workspace("blas_chat", (B, K, D))
+    dh = kn.workspace("blas_dhat", (B, K * H))
+    kn.history_block(hA, hB, params.C, params.Dh.reshape(-1), 0, B, ch, dh)
+    a = kn.workspace("blas_a", (B, K * H))
+    e = kn.workspace("blas_e", (B, K * H))
+    F = np.empty((B, K))
+    idx = np.empty((B, H), np.int32)
+    free = np.full(B, -1, np.int64)
+    np.matmul(X, Wc, out=a)                                # step 1: a = x⁺ W_cat (+ d̂ in _gibbs_rows)
+    xneg[...] = X
+    _gibbs_rows(a, dh, xneg, ch, Wt, keys, 0, tau, labels, kpos, e, F, ppos, idx, True)
+    for m in range(1, M + 1):                              # steps 4-7: xneg holds the mean-field visible
+        np.matmul(xneg, Wc, out=a)
+        _gibbs_rows(a, dh, xneg, ch, Wt, keys, m * (H + 1), tau, free, kneg, e, F, pneg, idx, m < M)
+    return ch
 
 
 # ----------------------------------------------------------------------------------------------
@@ -173,7 +187,8 @@ class CDStats:
     xneg: np.ndarray    # (B,D) x⁻ after M steps
     kneg: np.ndarray    # (B,) int64
     pneg: np.ndarray    # (B,H) p(z|x⁻) under k⁻
-    chat: np.ndarray    # (B,K,D) ĉ of every component (for the exact C/A gradient)
+    cpos: np.ndarray    # (B,D) ĉ of k⁺ (for the exact C/A gradient)
+    cneg: np.ndarray    # (B,D) ĉ of k⁻
 
     def recon_error(self, X) -> float:
         """Σ_b ‖x⁺_b − x⁻_b‖² over the mini-batch."""
@@ -200,23 +215,25 @@ def cd_statistics(params: Params, X, Hh, labels, keys, cd_steps: int, tau: float
         raise ValueError(f"cd_statistics: labels must be < K={K} (or -1 to sample), got {labels.max()}")
     if M < 1:
         raise ValueError(f"cd_statistics: cd_steps must be >= 1, got {M}")
-    chat, dhat = params.history_terms(Hh)
-    if kernel == "fused":
-        kpos = np.empty(B, np.int64)
-        kneg = np.empty(B, np.int64)
-        ppos = np.empty((B, H))
-        pneg = np.empty((B, H))
-        xneg = np.empty((B, D))
-        _cd_fused(X, chat, dhat, params.W, params.Wt() if Wt is None else Wt, labels, keys, M, float(tau),
-                  kpos, ppos, xneg, kneg, pneg)
-    elif kernel == "blas":
-        uq = np.empty((B, M + 1))
-        uh = np.empty((B, M + 1, H))
-        _fill_uniforms(keys, M + 1, H, uq, uh)
-        kpos, ppos, xneg, kneg, pneg = _cd_blas(params, X, chat, dhat, labels, uq, uh, M, float(tau))
-    else:
+    if kernel not in KERNELS:
         raise ValueError(f"cd_statistics: kernel must be one of {KERNELS}, got {kernel!r}")
-    return CDStats(kpos, ppos, xneg, kneg, pneg, chat)
+    kpos = np.empty(B, np.int64)
+    kneg = np.empty(B, np.int64)
+    ppos = np.empty((B, H))
+    pneg = np.empty((B, H))
+    xneg = np.empty((B, D))
+    cpos = np.empty((B, D))
+    cneg = np.empty((B, D))
+    Wt = params.Wt() if Wt is None else Wt
+    if B and kernel == "fused":
+        hA, hB = kn.history_products(params, Hh, reuse=True)
+        _cd_fused(X, hA, hB, params.C, params.Dh.reshape(K * H), params.W, Wt, kn.concat_weights(params.W), labels,
+                  keys, M, float(tau), kn.n_blocks(B), kpos, ppos, xneg, kneg, pneg, cpos, cneg)
+    elif B:
+        chat = _cd_blas(params, X, Hh, labels, keys, M, float(tau), Wt, kpos, ppos, xneg, kneg, pneg)
+        rows = np.arange(B)
+        cpos[...], cneg[...] = chat[rows, kpos], chat[rows, kneg]
+    return CDStats(kpos, ppos, xneg, kneg, pneg, cpos, cneg)
 
 
 def gradients(params: Params, X, Hh, st: CDStats, gradient: str = "exact") -> Params:
@@ -226,11 +243,9 @@ def gradients(params: Params, X, Hh, st: CDStats, gradient: str = "exact") -> Pa
     window share, so a window with k⁺ = k⁻ adds one merged row (p⁺ − p⁻, r⁺ − r⁻) to them instead of
     two (every window for K = 1: half the history GEMMs).
     """
-    B = X.shape[0]
     K = params.K
-    rows = np.arange(B)
     if gradient == "exact":
-        Rp, Rn = X - st.chat[rows, st.kpos], st.xneg - st.chat[rows, st.kneg]
+        Rp, Rn = X - st.cpos, st.xneg - st.cneg
     elif gradient == "code":
         Rp, Rn = X, st.xneg
     else:
@@ -277,14 +292,20 @@ def _momentum_step(theta, vel, grad, inv_n, lr, momentum, decay):
         theta[i] += v
 
 
+@njit
+def _momentum_steps(thetas, vels, grads, lrs, decays, inv_n, momentum):
+    """:func:`_momentum_step` for every parameter array (tuples of flat arrays and of their ε, λ): one call."""
+    for a in range(len(thetas)):
+        _momentum_step(thetas[a], vels[a], grads[a], inv_n, lrs[a], momentum, decays[a])
+
+
 def apply_update(params: Params, velocity: Params, grads: Params, n: int, lr: float, lr_A: float,
                  momentum: float, weight_decay: float) -> None:
     """Step 9 with momentum and decay (in place); see the module docstring."""
-    for name in NAMES:
-        eps = lr_A if name == "A" else lr
-        lam = weight_decay if name in DECAYED else 0.0
-        _momentum_step(getattr(params, name).reshape(-1), getattr(velocity, name).reshape(-1),
-                       getattr(grads, name).reshape(-1), 1.0 / n, eps, momentum, lam)
+    flat = [tuple(getattr(obj, name).reshape(-1) for name in NAMES) for obj in (params, velocity, grads)]
+    lrs = tuple(float(lr_A if name == "A" else lr) for name in NAMES)
+    decays = tuple(float(weight_decay if name in DECAYED else 0.0) for name in NAMES)
+    _momentum_steps(*flat, lrs, decays, 1.0 / n, float(momentum))
 
 
 def draw_keys(rng: np.random.Generator, n: int) -> np.ndarray:
