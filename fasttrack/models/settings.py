@@ -25,22 +25,17 @@ the G alternations of a prediction (paper: 100). The tracker has its own ``track
 and ``tracker.tau``; these two are the defaults of ``fasttrack generate`` and ``MotionModel.predict``.
 
 ``precision``: the dtype of the prediction kernel. ``float64`` (default) matches the NumPy
-reference to rounding; ``float32`` halves the cost of the visible–hidden products but not of the
-rest, and measured only 1.1–1.4× faster end to end on the 2-core development machine
-(``fasttrack bench models``), so it is an option, not the default; its samples differ from
-float64 ones only where a uniform falls within ~1e-6 of its probability. Training always runs in
-float64.
+reference to rounding; ``float32`` halves the memory traffic of the visible–hidden products and
+measured 1.3× (K = 1) to 1.5–1.6× (K = 10) faster on one thread (``fasttrack bench models``); on
+the same random numbers its samples differ from float64 ones by ~1e-6 and only where a uniform
+falls within ~1e-6 of its probability. Training always runs in float64.
 
 ``kernel``: the implementation of the CD-M chain — ``fused`` (one parallel Numba kernel over the
-cases of a mini-batch) or ``blas`` (NumPy, one GEMM per Gibbs step over the mini-batch, grouped
-per component). Both draw the same counter-based random numbers and agree to rounding. ``fused``
-is the default: single-threaded it is 1.2× (K = 1) to 2–6× (K ≥ 2) faster than ``blas``
-(``fasttrack bench models``); with Numba's ``omp`` threading layer on a loaded machine its
-one parallel region per mini-batch can stall, where ``blas`` (no parallel region) does not.
-
-``divergence``: training stops with an error when the epoch's reconstruction error is NaN/inf
-or exceeds this factor times the first epoch's (the last good parameters are kept).
-``seed``: the training seed; null uses the config's root ``seed``.
+cases of a mini-batch) or ``blas`` (NumPy GEMMs per Gibbs step over the mini-batch, on one core).
+Both draw the same counter-based random numbers and agree to ~1e-14. ``fused`` is the default
+and the one that uses every core; on one core ``blas`` is 1.1–1.2× faster (K = 1 … 10), so it is
+the better choice beside other work or with the ``omp`` threading layer on a loaded machine,
+where a parallel region per mini-batch can stall.
 """
 from __future__ import annotations
 
