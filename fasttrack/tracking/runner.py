@@ -122,9 +122,12 @@ def _file_sha1(path: Path) -> str | None:
 def tracker_stamp_part(tracker) -> dict:
     """The ``tracker:`` settings as stamped: ``init``, ``search`` and ``body_height`` are left out at
     their defaults (so jobs made before those keys existed stay current); an init file is stamped
-    by its path and content."""
+    by its path and content; ``methods`` only selects which jobs run and changes no job's result,
+    so it is stamped as empty (restricting a config to some methods must not make the jobs of the
+    full config stale)."""
     from .settings import TrackerSettings
     d = to_dict(tracker)
+    d["methods"] = []
     default = TrackerSettings()
     if tracker.init == "truth":
         d.pop("init")

@@ -6,6 +6,7 @@ changed config never silently reuses stale work.
 """
 from __future__ import annotations
 
+import dataclasses
 import hashlib
 import json
 from pathlib import Path
@@ -13,9 +14,23 @@ from pathlib import Path
 from ..config import to_dict
 
 
+def stamped_dict(part):
+    """The stamped form of a settings object: its plain dict, less the fields its class lists in
+    ``STAMP_OMIT_AT_DEFAULT`` while they hold their default (settings added after stamps were
+    first written, so that artefacts made before them stay current). Other values pass through."""
+    d = to_dict(part)
+    if dataclasses.is_dataclass(part) and not isinstance(part, type):
+        defaults = {f.name: f.default for f in dataclasses.fields(part)}
+        for name in getattr(type(part), "STAMP_OMIT_AT_DEFAULT", ()):
+            if getattr(part, name) == defaults[name]:
+                d.pop(name)
+    return d
+
+
 def stamp(*parts) -> str:
-    """sha1 (12 hex digits) of the canonical JSON of ``parts`` (settings objects or plain values)."""
-    text = json.dumps([to_dict(p) for p in parts], sort_keys=True, default=str)
+    """sha1 (12 hex digits) of the canonical JSON of ``parts`` (settings objects or plain values,
+    in the form of :func:`stamped_dict`)."""
+    text = json.dumps([stamped_dict(p) for p in parts], sort_keys=True, default=str)
     return hashlib.sha1(text.encode()).hexdigest()[:12]
 
 

@@ -26,6 +26,7 @@ numeric constants of the vision kernels.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import ClassVar
 
 from ..config import bounded
 
@@ -77,6 +78,9 @@ class LikelihoodSettings:
     small_cone_px: float = bounded(0.0, ge=0, doc="a cone whose end ellipses are both smaller than this radius "
                                                    "in pixels uses small_cone_samples points per ellipse (0: off)")
     small_cone_samples: int = bounded(4, ge=3, le=32, doc="points per end ellipse of a small cone (<= ellipse_samples)")
+
+    #: later additions, left out of artefact stamps at their defaults (fasttrack.tracking.stamps)
+    STAMP_OMIT_AT_DEFAULT: ClassVar[tuple[str, ...]] = ("small_cone_px", "small_cone_samples")
 
     @property
     def weights(self) -> tuple[float, float, float]:
