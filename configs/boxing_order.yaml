@@ -14,6 +14,7 @@ data:
     - {file: ../data/mocap/cmu/bvh/02_05.bvh, label: box, start: 760, stop: 880}
 
 model:
+  precision: float64     # prediction dtype the tables of docs/RESULTS.md were made with (default float32)
   hidden: 100
   order: 1
   epochs: 500

@@ -1,7 +1,7 @@
 # Issue: monocular tracking (paper §6.3, Fig. 4 analog). Each camera of the quad rig alone
 # (tracker.monocular: true) tracks held-out subject-07 walk 07_01 (first 100 frames at 60 Hz) with a
 # first-order and a sixth-order CRBM trained on five other 07 walks, using the bidirectional
-# silhouette term only (no edges). 500 particles, 5 runs per camera and model. A run is "lost" from
+# silhouette term only (no edges). 1000 particles (as the paper), 10 runs per camera and model. A run is "lost" from
 # the first of 10 consecutive frames with a 15-marker error above 200 mm (evaluation.lost_*).
 name: monocular
 output: ../runs/monocular
@@ -19,6 +19,7 @@ data:
     - {file: ../data/mocap/cmu/bvh/07_01.bvh, label: walk, stop: 100}
 
 model:
+  precision: float64     # prediction dtype the tables of docs/RESULTS.md were made with (default float32)
   hidden: 100
   order: 1
   epochs: 500
@@ -33,11 +34,11 @@ likelihood:
   edge: 0.0
 
 tracker:
-  particles: 500
+  particles: 1000
   monocular: true
 
 evaluation:
-  runs: 5
+  runs: 10
   lost_mm: 200.0
   lost_frames: 10
 

@@ -4,7 +4,7 @@
 # 35_29 (frames 60:105) joined to held-out jog 35_18 (frames 8:36) with an 4-frame slerp blend
 # (fasttrack.motion.join; the take is flagged synthetic and carries the walk/jog segments).
 # Baseline, CRBM, imCRBM-2L (2 components fixed by the training labels) and imCRBM-10U (10 components,
-# unsupervised); 4 cameras, 1000 particles, 5 runs each. The Baseline's diffusion is doubled for 30 Hz.
+# unsupervised); 4 cameras, 1000 particles, 10 runs each. The Baseline's diffusion is doubled for 30 Hz.
 name: transition_35
 output: ../runs/transition_35
 seed: 0
@@ -47,6 +47,7 @@ data:
         - {file: ../data/mocap/cmu/amc/35/30fps/35_18.amc, skeleton: ../data/mocap/cmu/amc/35/35.asf, label: jog, start: 8, stop: 36}
 
 model:
+  precision: float64     # prediction dtype the tables of docs/RESULTS.md were made with (default float32)
   hidden: 100
   order: 1
   epochs: 500
@@ -61,12 +62,14 @@ tracker:
   diffusion: {position: 30.0, angle: 0.1}
 
 evaluation:
-  runs: 5
+  runs: 10
 
 methods:
   - {name: baseline, dynamics: baseline}
   - {name: crbm, dynamics: model}
   - {name: imcrbm2l, dynamics: model, model: {components: 2, labelled: true}}
-  - {name: imcrbm10u, dynamics: model, model: {components: 10, epochs: 200}}
+  # imCRBM-10U: 10x the paper's rates (each of 10 components gets ~1/10 of a mini-batch's statistics),
+  # 500 epochs, tracked at the learning temperature tau = 100 (docs/RESULTS.md section 5)
+  - {name: imcrbm10u, dynamics: model, model: {components: 10, epochs: 500, lr: 1.0e-2, lr_A: 1.0e-4}, tau: 100.0}
   # the same labelled prior, tracked at its learning temperature (per-method test-time tau)
   - {name: imcrbm2l_t100, dynamics: model, model: {components: 2, labelled: true}, tau: 100.0}

@@ -51,6 +51,7 @@ data:
         - {file: ../data/mocap/cmu/amc/35/30fps/35_18.amc, skeleton: ../data/mocap/cmu/amc/35/35.asf, label: jog, start: 8, stop: 36}
 
 model:
+  precision: float64     # prediction dtype the tables of docs/RESULTS.md were made with (default float32)
   hidden: 100
   order: 1
   epochs: 500

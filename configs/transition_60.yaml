@@ -42,6 +42,7 @@ data:
         - {file: ../data/mocap/cmu/bvh/02_03.bvh, label: jog, start: 10, stop: 60}
 
 model:
+  precision: float64     # prediction dtype the tables of docs/RESULTS.md were made with (default float32)
   hidden: 100
   order: 1
   epochs: 500
@@ -61,6 +62,8 @@ methods:
   - {name: baseline, dynamics: baseline}
   - {name: crbm, dynamics: model}
   - {name: imcrbm2l, dynamics: model, model: {components: 2, labelled: true}}
-  - {name: imcrbm10u, dynamics: model, model: {components: 10, epochs: 200}}
+  # imCRBM-10U: 10x the paper's rates (each of 10 components gets ~1/10 of a mini-batch's statistics),
+  # 500 epochs, tracked at the learning temperature tau = 100 (docs/RESULTS.md section 5)
+  - {name: imcrbm10u, dynamics: model, model: {components: 10, epochs: 500, lr: 1.0e-2, lr_A: 1.0e-4}, tau: 100.0}
   # the same labelled prior, tracked at its learning temperature (per-method test-time tau)
   - {name: imcrbm2l_t100, dynamics: model, model: {components: 2, labelled: true}, tau: 100.0}

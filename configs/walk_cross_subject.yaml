@@ -22,6 +22,7 @@ data:
     - {file: ../data/mocap/cmu/bvh/07_01.bvh, label: walk, stop: 152}
 
 model:
+  precision: float64     # prediction dtype the tables of docs/RESULTS.md were made with (default float32)
   hidden: 100
   order: 1
   epochs: 1000

@@ -1,7 +1,7 @@
 # Issue: multi-view walking with 3 cameras (paper Table 2 analog: HumanEva-I walking, subjects tracked
 # with a prior trained on the pooled subjects). Same priors as walk_multi_subject (02 + 07 + 35 walks);
 # tested on subject 02's held-out walk 02_02 (first 100 frames at 60 Hz) with cameras BW1..BW3 only,
-# 1000 particles, Baseline alongside, 5 runs each.
+# 1000 particles, Baseline alongside, 10 runs each.
 name: walk_multi_subject_3cam
 output: ../runs/walk_multi_subject_3cam
 seed: 0
@@ -30,6 +30,7 @@ data:
     - {file: ../data/mocap/cmu/bvh/02_02.bvh, label: walk, stop: 102}
 
 model:
+  precision: float64     # prediction dtype the tables of docs/RESULTS.md were made with (default float32)
   hidden: 100
   order: 1
   epochs: 500
@@ -44,9 +45,12 @@ tracker:
   cameras: [BW1, BW2, BW3]
 
 evaluation:
-  runs: 5
+  runs: 10
 
 methods:
   - {name: baseline, dynamics: baseline}
   - {name: crbm, dynamics: model}
-  - {name: imcrbm10u, dynamics: model, model: {components: 10, epochs: 200}}
+  # imCRBM-10U: the statistics of a mini-batch are shared among 10 components, so each component learns at
+  # about lr/10 with the paper's rate: 10x the paper's rates (lr 1e-2, lr_A 1e-4), 500 epochs, tracked at the
+  # learning temperature tau = 100 (at tau = 1 its predictive spread collapses; docs/RESULTS.md section 5)
+  - {name: imcrbm10u, dynamics: model, model: {components: 10, epochs: 500, lr: 1.0e-2, lr_A: 1.0e-4}, tau: 100.0}

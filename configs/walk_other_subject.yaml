@@ -1,7 +1,7 @@
 # Issue: multi-view walking, prior trained on ONE OTHER subject (paper Table 1, "S1" column analog).
 # First-order CRBM and unsupervised 10-component imCRBM trained on subject 35's walks 35_01..08
 # (30 fps AMC resampled to 60 Hz); tested on subject 07's held-out walk 07_01 (first 100 frames),
-# 4 cameras, 1000 particles, Baseline alongside, 5 runs each.
+# 4 cameras, 1000 particles, Baseline alongside, 10 runs each.
 name: walk_other_subject
 output: ../runs/walk_other_subject
 seed: 0
@@ -21,6 +21,7 @@ data:
     - {file: ../data/mocap/cmu/bvh/07_01.bvh, label: walk, stop: 102}
 
 model:
+  precision: float64     # prediction dtype the tables of docs/RESULTS.md were made with (default float32)
   hidden: 100
   order: 1
   epochs: 500
@@ -34,9 +35,12 @@ tracker:
   particles: 1000
 
 evaluation:
-  runs: 5
+  runs: 10
 
 methods:
   - {name: baseline, dynamics: baseline}
   - {name: crbm, dynamics: model}
-  - {name: imcrbm10u, dynamics: model, model: {components: 10, epochs: 200}}
+  # imCRBM-10U: the statistics of a mini-batch are shared among 10 components, so each component learns at
+  # about lr/10 with the paper's rate: 10x the paper's rates (lr 1e-2, lr_A 1e-4), 500 epochs, tracked at the
+  # learning temperature tau = 100 (at tau = 1 its predictive spread collapses; docs/RESULTS.md section 5)
+  - {name: imcrbm10u, dynamics: model, model: {components: 10, epochs: 500, lr: 1.0e-2, lr_A: 1.0e-4}, tau: 100.0}

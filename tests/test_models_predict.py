@@ -127,7 +127,7 @@ def test_model_predict_uses_settings_defaults():
     m = MotionModel(p, settings=ModelSettings(components=2, hidden=4, gibbs_steps=6, tau_test=2.0))
     hist = rng.normal(size=(5, 3))
     a = m.predict(hist, rng=np.random.default_rng(1))
-    b = predict(p, hist, 6, 2.0, np.random.default_rng(1), "float64")     # settings.precision default
+    b = predict(p, hist, 6, 2.0, np.random.default_rng(1), "float32")     # settings.precision default
     assert np.array_equal(a[0], b[0]) and np.array_equal(a[1], b[1])
     c = MotionModel(p, settings=ModelSettings(components=2, hidden=4, gibbs_steps=6, tau_test=2.0,
                                               precision="float32")).predict(hist, rng=np.random.default_rng(1))

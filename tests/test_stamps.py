@@ -33,3 +33,27 @@ def test_selecting_methods_does_not_change_job_stamps():
     other = load_config(TINY, {"tracker": {"particles": 17}})
     assert job_stamp(other, job) != job_stamp(full, job)
     assert job_stamp(full, Job("crbm", 1, ("BW1",))) != job_stamp(full, job)
+
+
+def test_prediction_precision_shares_the_prior_but_not_the_jobs(tmp_path):
+    import numpy as np
+    from fasttrack.models.io import save_model
+    from fasttrack.models.model import MotionModel
+    from fasttrack.models.params import init_params
+    from fasttrack.models.settings import ModelSettings
+    from fasttrack.motion.representation import Normalizer
+    from fasttrack.tracking.runner import make_dynamics, method_by_name, method_models
+    f32 = load_config(TINY, {"model": {"precision": "float32"}})
+    f64 = load_config(TINY, {"model": {"precision": "float64"}})
+    method = method_by_name(f32, "crbm")
+    assert method_models(f32, method)[0] == method_models(f64, method)[0]       # one trained prior
+    job = Job("crbm", 0, ("BW1",))
+    assert job_stamp(f32, job) != job_stamp(f64, job)                           # different tracks
+    # the stored prior's own precision does not decide: the config's does
+    params = init_params(1, 40, 8, 1, np.random.default_rng(0))
+    path = tmp_path / "prior.h5"
+    save_model(MotionModel(params, settings=ModelSettings(hidden=8, precision="float64"),
+                           normalizer=Normalizer(np.zeros(40), np.ones(40))), path)
+    for cfg, want in ((f32, "float32"), (f64, "float64")):
+        dyn = make_dynamics(cfg, method, (path, None))
+        assert dyn.model.settings.precision == want

@@ -24,11 +24,13 @@ negative phase still samples it); otherwise it is sampled in both phases (imCRBM
 the G alternations of a prediction (paper: 100). The tracker has its own ``tracker.gibbs_steps``
 and ``tracker.tau``; these two are the defaults of ``fasttrack generate`` and ``MotionModel.predict``.
 
-``precision``: the dtype of the prediction kernel. ``float64`` (default) matches the NumPy
-reference to rounding; ``float32`` halves the memory traffic of the visible–hidden products and
-measured 1.3× (K = 1) to 1.5–1.6× (K = 10) faster on one thread (``fasttrack bench models``); on
-the same random numbers its samples differ from float64 ones by ~1e-6 and only where a uniform
-falls within ~1e-6 of its probability. Training always runs in float64.
+``precision``: the dtype of the prediction kernel. ``float32`` (default) halves the memory traffic
+of the visible–hidden products: 1.8–1.9× faster than ``float64`` with 2 threads, 1.4–1.7× on one
+(``fasttrack bench models``); on the same random numbers its samples differ from float64 ones by
+~1e-6 and only where a uniform falls within ~1e-6 of its probability (every decision equal for
+all 1000 particles of the benchmark). ``float64`` matches the NumPy reference to rounding.
+Training always runs in float64, and a trained prior does not depend on this setting (its
+stamp holds it at float64: fasttrack.tracking.runner.PREDICTION_ONLY).
 
 ``kernel``: the implementation of the CD-M chain — ``fused`` (one parallel Numba kernel over the
 cases of a mini-batch) or ``blas`` (NumPy GEMMs per Gibbs step over the mini-batch, on one core).
@@ -71,4 +73,4 @@ class ModelSettings:
     # --- prediction / generation ---
     tau_test: float = bounded(1.0, gt=0, doc="component temperature at test time")
     gibbs_steps: int = bounded(100, ge=1, doc="G alternations per prediction")
-    precision: Literal["float64", "float32"] = "float64"
+    precision: Literal["float64", "float32"] = "float32"

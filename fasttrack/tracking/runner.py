@@ -107,8 +107,11 @@ def job_stamp(cfg, job: Job) -> str:
     method = method_by_name(cfg, job.method)
     ms = model_settings(cfg, method) if method.dynamics == "model" and method.model_file is None else None
     take = take_stamp(cfg) if not getattr(cfg.data, "take", None) else str(cfg.data.take)
-    return stamp(method, ms, cfg.data.train if ms is not None else None, tracker_stamp_part(cfg.tracker),
-                 cfg.likelihood, cfg.observe, take, cfg.seed, job.seed, job.cameras)
+    parts = [method, ms, cfg.data.train if ms is not None else None, tracker_stamp_part(cfg.tracker),
+             cfg.likelihood, cfg.observe, take, cfg.seed, job.seed, job.cameras]
+    if method.dynamics == "model" and method.model_file is not None:
+        parts.append({"precision": model_settings(cfg, method).precision})
+    return stamp(*parts)
 
 
 def _file_sha1(path: Path) -> str | None:
@@ -164,14 +167,24 @@ def model_settings(cfg, method: MethodSpec):
     return from_dict(ModelSettings, data, file=str(cfg.name), keypath=f"methods[{method.name}].model")
 
 
+#: model settings that change how a trained prior is used (prediction), not how it is trained: a
+#: prior's stamp holds them at these values (their former defaults, so priors trained before stay current)
+PREDICTION_ONLY = {"precision": "float64"}
+
+
+def training_stamp(cfg, ms) -> str:
+    """Stamp of what a trained prior depends on: ModelSettings ``ms`` less PREDICTION_ONLY, the training data, fps."""
+    return stamp(dataclasses.replace(ms, **PREDICTION_ONLY), cfg.data.train, cfg.data.fps)
+
+
 def model_path(cfg, ms) -> Path:
-    return Path(cfg.output) / "models" / f"{stamp(ms, cfg.data.train, cfg.data.fps)}.h5"
+    return Path(cfg.output) / "models" / f"{training_stamp(cfg, ms)}.h5"
 
 
 def ensure_model(cfg, ms, progress=log) -> Path:
     """Train (or reuse) the prior for ModelSettings ``ms`` on ``cfg.data.train``; returns model.h5's path."""
     path = model_path(cfg, ms)
-    st = stamp(ms, cfg.data.train, cfg.data.fps)
+    st = training_stamp(cfg, ms)
     if is_fresh(path, st):
         progress(f"model {path.name}: reusing (K={ms.components}, order {ms.order})")
         return path
@@ -410,8 +423,13 @@ def make_dynamics(cfg, method: MethodSpec, models: tuple):
     from ..models.io import load_model
     from .prior_dynamics import PriorDynamics
     path, lower = models
+    # how to predict (model.precision) is the config's, whatever the stored prior was trained with
+    precision = model_settings(cfg, method).precision
     model = load_model(path)
+    model.settings = dataclasses.replace(model.settings, precision=precision)
     low = load_model(lower) if lower is not None else None
+    if low is not None:
+        low.settings = dataclasses.replace(low.settings, precision=precision)
     G = method.gibbs_steps if method.gibbs_steps is not None else cfg.tracker.gibbs_steps
     tau = method.tau if method.tau is not None else cfg.tracker.tau
     return PriorDynamics(model, cfg.tracker.prior_diffusion.std(), G, tau, low)
