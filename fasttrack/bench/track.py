@@ -31,8 +31,9 @@ import time
 import numba
 import numpy as np
 
-#: likelihood settings of the quarter-resolution annealed row (keys of the ``likelihood:`` section)
-QUARTER_LIKELIHOOD: dict = {}
+#: likelihood settings of the quarter-resolution annealed row (keys of the ``likelihood:`` section):
+#: the small-cone rule, which at 160x120 outlines most cones with 4 points per end ellipse
+QUARTER_LIKELIHOOD: dict = {"small_cone_px": 3.0}
 #: environment variable with a YAML mapping that overrides QUARTER_LIKELIHOOD
 LIKELIHOOD_ENV = "FASTTRACK_BENCH_LIKELIHOOD"
 

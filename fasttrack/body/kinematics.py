@@ -341,10 +341,10 @@ def validity(poses, body: BodyShape, cone_array: np.ndarray | None = None) -> np
 
 #: poses per prange item of the fused kernel (scratch is allocated once per chunk; results do not depend on it)
 CHUNK = 32
-#: below this many poses :func:`pose_cones_validity` runs the serial driver (parallel=None). A parallel
-#: launch pays the wake-up of the worker threads: ~0.03 ms on an idle machine, but ~5 ms (median, 200
-#: launches) on a 2-core machine under background load, against ~1.3 µs of work per pose.
-PARALLEL_MIN_POSES = 4096
+#: below this many poses :func:`pose_cones_validity` runs the serial driver (parallel=None): a parallel
+#: launch pays the wake-up of the worker threads, ~0.03 ms on an idle machine (~5 ms under heavy
+#: background load), against ~1.3 µs of work per pose.
+PARALLEL_MIN_POSES = 256
 
 
 @njit
