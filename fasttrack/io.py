@@ -1,4 +1,5 @@
-"""Atomic output files: write to a temporary name in the same folder, then rename."""
+"""File helpers: atomic output files (write to a temporary name in the same folder, then rename)
+and the number test of the text readers."""
 from __future__ import annotations
 
 import contextlib
@@ -36,3 +37,12 @@ def write_text(path, text: str) -> None:
     """Write ``text`` to ``path`` atomically."""
     with atomic_path(path) as tmp:
         Path(tmp).write_text(text)
+
+
+def is_number(text: str) -> bool:
+    """True if ``float(text)`` parses (the text readers' test for a numeric token)."""
+    try:
+        float(text)
+        return True
+    except ValueError:
+        return False

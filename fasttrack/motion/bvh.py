@@ -24,7 +24,7 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import InputError
-from ..io import atomic_path
+from ..io import atomic_path, is_number
 from .families import detect_family, resolve_points
 from .skeleton import (CMU_UNIT_MM, MM_PER_INCH, Clip, Skeleton, axes_indices, axes_matrix, dominant_axis,
                        euler_to_matrix, matrix_to_euler)
@@ -263,7 +263,7 @@ def read_bvh(path, units_mm: float | None = None, up: str | None = None, forward
             try:
                 [float(t) for t in toks]
             except ValueError:
-                bad = next(t for t in toks if not _is_float(t))
+                bad = next(t for t in toks if not is_number(t))
                 raise InputError(f"{name}: line {i + 1}: expected a number, got {bad!r}") from None
         raise InputError(f"{name}: line {rows[n_frames][0] + 1}: more frame rows than Frames: {n_frames} "
                          f"(fix the Frames: count)")
@@ -319,14 +319,6 @@ def snap_fps(fps: float) -> float:
     """A rate within :data:`FPS_SNAP` (relative) of an integer is that integer (``Frame Time: .0083333`` → 120)."""
     r = round(fps)
     return float(r) if r > 0 and abs(fps - r) <= FPS_SNAP * r else float(fps)
-
-
-def _is_float(t: str) -> bool:
-    try:
-        float(t)
-        return True
-    except ValueError:
-        return False
 
 
 def write_bvh(path, clip: Clip, orders="ZYX", units_mm: float = 10.0, decimals: int = 10) -> None:

@@ -39,6 +39,7 @@ import numpy as np
 
 from ..body.model import DOF, DOF_LOWER, DOF_UPPER, N_DOF, ROOT_YAW, SEGMENTS, rest_pose
 from ..errors import InputError
+from ..io import is_number
 
 #: initial rows used from a file of poses (the first ones)
 INIT_FRAMES = 2
@@ -66,9 +67,9 @@ def _read_csv(path: Path) -> np.ndarray:
         try:
             vals = [float(t) for t in items]
         except ValueError:
-            if not rows and all(not _is_number(t) for t in items):
+            if not rows and all(not is_number(t) for t in items):
                 continue                                # a header line
-            bad = next(t for t in items if not _is_number(t))
+            bad = next(t for t in items if not is_number(t))
             raise InputError(f"{path}: line {n}: {bad.strip()!r} is not a number; write {N_DOF} numbers per row")
         if len(vals) != N_DOF:
             raise InputError(f"{path}: line {n}: {len(vals)} values; each row needs the {N_DOF} DoF of one pose "
@@ -77,14 +78,6 @@ def _read_csv(path: Path) -> np.ndarray:
     if not rows:
         raise InputError(f"{path}: no pose rows; write at least the pose of frame 0 ({N_DOF} numbers)")
     return np.array(rows, dtype=np.float64)
-
-
-def _is_number(t: str) -> bool:
-    try:
-        float(t)
-        return True
-    except ValueError:
-        return False
 
 
 def read_pose_file(path) -> np.ndarray:

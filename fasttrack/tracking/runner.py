@@ -128,18 +128,13 @@ def tracker_stamp_part(tracker) -> dict:
     by its path and content; ``methods`` only selects which jobs run and changes no job's result,
     so it is stamped as empty (restricting a config to some methods must not make the jobs of the
     full config stale)."""
-    from .settings import TrackerSettings
-    d = to_dict(tracker)
+    from .stamps import stamped_dict
+    d = stamped_dict(tracker)            # init "truth" and body_height at its default are left out
     d["methods"] = []
-    default = TrackerSettings()
-    if tracker.init == "truth":
-        d.pop("init")
-    elif tracker.init != "search":
+    if tracker.init not in ("truth", "search"):
         d["init"] = {"file": str(tracker.init), "sha1": _file_sha1(Path(tracker.init))}
     if tracker.init != "search":
         d.pop("search")
-    if tracker.body_height == default.body_height:
-        d.pop("body_height")
     return d
 
 

@@ -35,7 +35,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Literal, Optional, Union
+from typing import ClassVar, Literal, Optional, Union
 
 import numpy as np
 
@@ -136,6 +136,9 @@ class TrackerSettings:
     search: SearchSettings = field(default_factory=SearchSettings)
     #: body height (mm) of a take without ground truth (a studio take carries its own body)
     body_height: float = bounded(1750.0, gt=0)
+
+    #: later additions, left out of artefact stamps at their defaults (fasttrack.tracking.stamps)
+    STAMP_OMIT_AT_DEFAULT: ClassVar[tuple[str, ...]] = ("init", "body_height")
 
     def __post_init__(self):
         for key in ("methods", "cameras"):

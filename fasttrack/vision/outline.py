@@ -329,6 +329,14 @@ def two_polygon_hull(px, py, M, order, hx, hy, hidx, base, check):
     return h
 
 
+@njit(inline="always")
+def _pixel(x, y, fx, fy, alpha, ccx, ccy):
+    """Pixel (u, v) of normalised image coordinates (x, y), as project.image_point, clamped to ±COORD_LIMIT."""
+    u = fx * (x + alpha * y) + ccx
+    v = fy * y + ccy
+    return min(max(u, -COORD_LIMIT), COORD_LIMIT), min(max(v, -COORD_LIMIT), COORD_LIMIT)
+
+
 @njit(error_model="numpy", inline="always")
 def project_cone(cones_p, s, radii, cam, cosp, sinp, px, py):
     """Project the 2M end-ellipse samples of cone ``cones_p[s]`` (4,3), semi-axes ``radii[s]``,
@@ -393,19 +401,9 @@ def project_cone(cones_p, s, radii, cam, cosp, sinp, px, py):
             zd = c1z + c * a1z + sn * b1z
             nbad += (zc <= NEAR_PLANE_MM) + (zd <= NEAR_PLANE_MM)
             iz = 1.0 / zc
-            x = xc * iz
-            y = yc * iz
-            u = fx * (x + alpha * y) + ccx                  # as project.image_point
-            v = fy * y + ccy
-            px[np.uint64(k)] = min(max(u, -COORD_LIMIT), COORD_LIMIT)
-            py[np.uint64(k)] = min(max(v, -COORD_LIMIT), COORD_LIMIT)
+            px[np.uint64(k)], py[np.uint64(k)] = _pixel(xc * iz, yc * iz, fx, fy, alpha, ccx, ccy)
             iz = 1.0 / zd
-            x = xd * iz
-            y = yd * iz
-            u = fx * (x + alpha * y) + ccx
-            v = fy * y + ccy
-            px[np.uint64(M + k)] = min(max(u, -COORD_LIMIT), COORD_LIMIT)
-            py[np.uint64(M + k)] = min(max(v, -COORD_LIMIT), COORD_LIMIT)
+            px[np.uint64(M + k)], py[np.uint64(M + k)] = _pixel(xd * iz, yd * iz, fx, fy, alpha, ccx, ccy)
     else:
         for k in range(M):
             c = cosp[np.uint64(k)]
@@ -419,16 +417,10 @@ def project_cone(cones_p, s, radii, cam, cosp, sinp, px, py):
             nbad += (zc <= NEAR_PLANE_MM) + (zd <= NEAR_PLANE_MM)
             iz = 1.0 / zc
             x, y = distort(xc * iz, yc * iz, k1, k2, p1, p2, k3)
-            u = fx * (x + alpha * y) + ccx
-            v = fy * y + ccy
-            px[np.uint64(k)] = min(max(u, -COORD_LIMIT), COORD_LIMIT)
-            py[np.uint64(k)] = min(max(v, -COORD_LIMIT), COORD_LIMIT)
+            px[np.uint64(k)], py[np.uint64(k)] = _pixel(x, y, fx, fy, alpha, ccx, ccy)
             iz = 1.0 / zd
             x, y = distort(xd * iz, yd * iz, k1, k2, p1, p2, k3)
-            u = fx * (x + alpha * y) + ccx
-            v = fy * y + ccy
-            px[np.uint64(M + k)] = min(max(u, -COORD_LIMIT), COORD_LIMIT)
-            py[np.uint64(M + k)] = min(max(v, -COORD_LIMIT), COORD_LIMIT)
+            px[np.uint64(M + k)], py[np.uint64(M + k)] = _pixel(x, y, fx, fy, alpha, ccx, ccy)
     return -1 if nbad > 0 else 2 * M
 
 

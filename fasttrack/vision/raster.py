@@ -64,6 +64,21 @@ def popcount64(typingctx, x):
     return types.int64(x), codegen
 
 
+@njit(error_model="numpy", inline="always")
+def _chain_edge(hx, hy, yc, base, n, i, j, ry, forward):
+    """Walk a polygon chain from its edge i → j (forward: j = i + 1, else j = i − 1, cyclic) to the
+    first edge whose lower end lies below row ry (⌈v_j⌉ > ry); returns (i, j, x_i, y_i, dx/dy)."""
+    while yc[np.uint64(j)] <= ry:
+        i = j
+        if forward:
+            j = i + 1 if i + 1 < n else 0
+        else:
+            j = i - 1 if i > 0 else n - 1
+    xa = hx[np.uint64(base + i)]
+    ya = hy[np.uint64(base + i)]
+    return i, j, xa, ya, (hx[np.uint64(base + j)] - xa) / (hy[np.uint64(base + j)] - ya)
+
+
 @njit(error_model="numpy")
 def union_bits(hx, hy, nv, V, W, H, yc, bits):
     """OR the pixels of the S convex polygons (hx, hy)[s·V : s·V + nv[s]] into the flat row bitmap
@@ -102,38 +117,14 @@ def union_bits(hx, hy, nv, V, W, H, yc, bits):
         R0 = min(R0, r0)
         R1 = max(R1, r1)
         # current right edge R_i → R_i+1 (forward) and left edge L_i−1 ← L_i (backward)
-        ir = top
-        jr = ir + 1 if ir + 1 < n else 0
-        while yc[np.uint64(jr)] <= r0:
-            ir = jr
-            jr = ir + 1 if ir + 1 < n else 0
-        xa_r = hx[np.uint64(base + ir)]
-        ya_r = hy[np.uint64(base + ir)]
-        sl_r = (hx[np.uint64(base + jr)] - xa_r) / (hy[np.uint64(base + jr)] - ya_r)
-        il = top
-        jl = il - 1 if il > 0 else n - 1
-        while yc[np.uint64(jl)] <= r0:
-            il = jl
-            jl = il - 1 if il > 0 else n - 1
-        xa_l = hx[np.uint64(base + il)]
-        ya_l = hy[np.uint64(base + il)]
-        sl_l = (hx[np.uint64(base + jl)] - xa_l) / (hy[np.uint64(base + jl)] - ya_l)
+        ir, jr, xa_r, ya_r, sl_r = _chain_edge(hx, hy, yc, base, n, top, top + 1 if top + 1 < n else 0, r0, True)
+        il, jl, xa_l, ya_l, sl_l = _chain_edge(hx, hy, yc, base, n, top, top - 1 if top > 0 else n - 1, r0, False)
         row = r0 * NW
         for ry in range(r0, r1):
             if ry >= yc[np.uint64(jr)]:
-                while yc[np.uint64(jr)] <= ry:
-                    ir = jr
-                    jr = ir + 1 if ir + 1 < n else 0
-                xa_r = hx[np.uint64(base + ir)]
-                ya_r = hy[np.uint64(base + ir)]
-                sl_r = (hx[np.uint64(base + jr)] - xa_r) / (hy[np.uint64(base + jr)] - ya_r)
+                ir, jr, xa_r, ya_r, sl_r = _chain_edge(hx, hy, yc, base, n, ir, jr, ry, True)
             if ry >= yc[np.uint64(jl)]:
-                while yc[np.uint64(jl)] <= ry:
-                    il = jl
-                    jl = il - 1 if il > 0 else n - 1
-                xa_l = hx[np.uint64(base + il)]
-                ya_l = hy[np.uint64(base + il)]
-                sl_l = (hx[np.uint64(base + jl)] - xa_l) / (hy[np.uint64(base + jl)] - ya_l)
+                il, jl, xa_l, ya_l, sl_l = _chain_edge(hx, hy, yc, base, n, il, jl, ry, False)
             xl = xa_l + (ry - ya_l) * sl_l
             xr = xa_r + (ry - ya_r) * sl_r
             a = math.ceil(min(max(xl, 0.0), fW))
