@@ -3,7 +3,7 @@
 # and subject 02's walk 02_01; none holds a transition. The test sequence is SYNTHETIC: subject 02's
 # held-out walk 02_02 (frames 40:100) joined to its held-out jog 02_03 (frames 10:60) with an 8-frame
 # slerp blend (fasttrack.motion.join; flagged synthetic, walk/jog segments in the take).
-# Baseline, CRBM, imCRBM-2L (labelled) and imCRBM-10U (unsupervised); 4 cameras, 1000 particles, 5 runs.
+# Baseline, CRBM, imCRBM-2L (labelled) and imCRBM-10U (unsupervised); 4 cameras, 1000 particles, 10 runs.
 name: transition_60
 output: ../runs/transition_60
 seed: 0
@@ -56,7 +56,7 @@ tracker:
   particles: 1000
 
 evaluation:
-  runs: 5
+  runs: 10
 
 methods:
   - {name: baseline, dynamics: baseline}
