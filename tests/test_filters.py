@@ -384,6 +384,39 @@ def test_pose_likelihood_equals_fk_cones_validity_then_the_image_likelihood():
     want = log_likelihood(c, body.radii, validity(poses, body, c), obs, st)       # three separate kernels
     assert np.isfinite(want).any() and not np.isfinite(want).all()
     np.testing.assert_array_equal(pose_log_likelihood(poses, body, obs, st), want)
-    lik = PoseLikelihood(body, st)
+    lik = PoseLikelihood(body, st)                                                # one fused kernel
     np.testing.assert_array_equal(lik.bind(obs)(poses), want)
-    assert lik.calls == 1 and lik.seconds["kinematics"] > 0 and lik.seconds["likelihood"] > 0
+    assert lik.calls == 1 and lik.seconds["kinematics"] == 0 and lik.seconds["likelihood"] > 0
+    two = PoseLikelihood(body, st, fused=False)                                   # FK pass, then the image kernel
+    np.testing.assert_array_equal(two.bind(obs)(poses), want)
+    assert two.seconds["kinematics"] > 0 and two.seconds["likelihood"] > 0
+
+
+def test_fused_pose_likelihood_gives_the_validity_and_energies_of_the_separate_passes():
+    from fasttrack.body.kinematics import pose_cones_validity
+    from fasttrack.body.model import body_from_lengths, rest_pose
+    from fasttrack.tracking.scoring import pose_likelihood
+    from fasttrack.vision.camera import look_at
+    from fasttrack.vision.likelihood import likelihood_energies
+    from fasttrack.vision.naive import make_synthetic_observation
+    from fasttrack.vision.settings import LikelihoodSettings
+    body = body_from_lengths(1600.0)
+    x = rest_pose(body)
+    cams = [look_at("A", (3000, 500, 1800), (0, 0, 950)), look_at("B", (-500, 3500, 1500), (0, 0, 950))]
+    obs = make_synthetic_observation(x, body, cams, scale=0.25)
+    poses = x + np.random.default_rng(1).normal(0, 0.2, (40, 40)) * np.r_[[200.0] * 3, [1.0] * 37]
+    poses[5, 10] = np.nan                                                         # invalid: NaN
+    poses[6, 12] = 50.0                                                           # invalid: outside a limit
+    st = LikelihoodSettings(silhouette=0.5, bidirectional=1.0, edge=0.7)          # every term computed
+    c, v = pose_cones_validity(poses, body)
+    want_logp, want_e = likelihood_energies(c, body.radii, v, obs, st)
+    logp, valid, e = pose_likelihood(poses, body, obs, st)
+    np.testing.assert_array_equal(valid, v)
+    assert not valid[5] and not valid[6] and valid.sum() > 20
+    np.testing.assert_array_equal(logp, want_logp)
+    np.testing.assert_array_equal(np.isnan(e), np.isnan(want_e))
+    np.testing.assert_array_equal(e[valid], want_e[valid])
+    # reused buffers of the right shape are filled, not replaced
+    vb, eb = np.zeros(40, dtype=bool), np.zeros((40, 2, 3))
+    _, v2, e2 = pose_likelihood(poses, body, obs, st, vb, eb)
+    assert v2 is vb and e2 is eb and np.array_equal(vb, v)

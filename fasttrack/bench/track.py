@@ -6,20 +6,25 @@ true pose, edges from the mask), P = 1000 particles (``--quick``: 200), G = 100 
 D = 40, H = 100 priors with random parameters (speed does not depend on what was learned).
 
 Rows: SIR with the Baseline, a CRBM and an imCRBM-10 at half resolution; the annealed filter
-(Baseline dynamics, 5 layers) at half and at quarter resolution, and at half resolution twice more:
+(Baseline dynamics, 5 layers) at half resolution, at quarter resolution with the default likelihood
+settings and with :data:`QUARTER_LIKELIHOOD`, and at half resolution twice more:
 through the pre-fusion pipeline (three parallel FK / cones / validity kernels, the plain Python
 bisection for β, diffusion with temporaries) as the in-process reference of the speed-up
-("ratio"), and with the fused FK kernel forced parallel (at P = 1000 it runs serially, see
-fasttrack.body.kinematics.PARALLEL_MIN_POSES).
+("ratio"), and with FK + cones + validity as a pass of its own before the image kernel
+(``PoseLikelihood(fused=False)``; the default scores each pose's cones inside the likelihood kernel).
 
 Columns (medians over the timed frames, ms per frame): the whole step; ``dynamics`` = prediction
 (propagate, and the per-layer diffusion noise of the annealed filter); ``kinem`` = FK + cones +
-validity; ``lik`` = the image likelihood kernel (:func:`fasttrack.vision.likelihood.log_likelihood`);
+validity when it is a pass of its own (else inside ``lik``); ``lik`` = the likelihood kernel
+(:func:`fasttrack.tracking.scoring.pose_likelihood`, or :func:`fasttrack.vision.likelihood.log_likelihood`);
 ``beta`` = β by bisection + tempered weights; ``resample`` = resampling, state copies, estimate;
 ``rest`` = step − lik (everything that is not the image kernel); ``cpu1`` / ``cpu1rest`` = the
 smallest CPU time of a step / of its rest on one Numba thread (robust to other load on the machine).
 
-The quarter-resolution row uses :data:`QUARTER_LIKELIHOOD` on top of the default likelihood settings,
+The rows' frames are interleaved (one step of each row in turn), so that a slow spell of the machine
+falls on every row alike and the ratios between rows hold even when the absolute figures move.
+
+The last quarter-resolution row uses :data:`QUARTER_LIKELIHOOD` on top of the default likelihood settings,
 overridden by the environment variable ``FASTTRACK_BENCH_LIKELIHOOD`` (a YAML mapping of
 ``likelihood:`` keys, e.g. ``"{ellipse_samples: 6}"``); its label prints them.
 """
@@ -171,42 +176,71 @@ def _stages(filt, scorer, timed) -> dict:
     return s
 
 
-def _time_filter(filt, scorer, timed, obs, x, P, frames, rng) -> dict:
-    """Median ms per frame of the step and of each stage over ``frames`` steps, and the 1-thread CPU minimum."""
-    loglik = scorer.bind(obs)
-    particles = filt.start(np.stack([x, x]), P, rng)
-    particles, _ = filt.step(particles, loglik, rng)          # warm-up / compile
-    rows = []
-    for _ in range(frames):
-        a = _stages(filt, scorer, timed)
+class _Row:
+    """One benchmark row: a filter, its scorer and observation, stepped one frame at a time so that the
+    rows' frames can be interleaved (machine noise then falls on every row alike)."""
+
+    def __init__(self, name, filt, scorer, timed, obs, x, P, seed):
+        self.name, self.filt, self.scorer, self.timed, self.obs = name, filt, scorer, timed, obs
+        self.rng = np.random.default_rng(seed)
+        self.loglik = scorer.bind(obs)
+        self.particles = filt.start(np.stack([x, x]), P, self.rng)
+        self.rows, self.cpu, self.cpu_rest = [], [], []
+
+    def step(self):
+        self.particles, _ = self.filt.step(self.particles, self.loglik, self.rng)
+
+    def timed_step(self):
+        """One step on the current threads: wall seconds of the step and of each stage."""
+        a = _stages(self.filt, self.scorer, self.timed)
         t0 = time.perf_counter()
-        particles, _ = filt.step(particles, loglik, rng)
+        self.step()
         total = time.perf_counter() - t0
-        b = _stages(filt, scorer, timed)
+        b = _stages(self.filt, self.scorer, self.timed)
         row = {k: b[k] - a[k] for k in a}
         row["total"] = total
-        rows.append(row)
-    out = {k: 1e3 * float(np.median([r[k] for r in rows])) for k in rows[0]}
-    out["rest"] = 1e3 * float(np.median([r["total"] - r["lik"] for r in rows]))
-    if not hasattr(filt, "seconds"):
-        out["resample"] = 1e3 * float(np.median([r["total"] - r["lik"] - r["kinem"] - r["dynamics"] for r in rows]))
+        self.rows.append(row)
+
+    def cpu_step(self):
+        """One step on one Numba thread: CPU seconds of the step and of its rest (step − likelihood)."""
+        self.scorer.clock = time.thread_time
+        try:
+            lik0 = self.scorer.seconds["likelihood"]
+            t0 = time.thread_time()
+            self.step()
+            self.cpu.append(time.thread_time() - t0)
+            self.cpu_rest.append(self.cpu[-1] - (self.scorer.seconds["likelihood"] - lik0))
+        finally:
+            self.scorer.clock = time.perf_counter
+
+    def summary(self) -> dict:
+        """Median ms per frame of the step and of each stage, and the 1-thread CPU minima."""
+        rows = self.rows
+        out = {k: 1e3 * float(np.median([r[k] for r in rows])) for k in rows[0]}
+        out["rest"] = 1e3 * float(np.median([r["total"] - r["lik"] for r in rows]))
+        if not hasattr(self.filt, "seconds"):
+            out["resample"] = 1e3 * float(np.median([r["total"] - r["lik"] - r["kinem"] - r["dynamics"]
+                                                    for r in rows]))
+        out["cpu1"] = 1e3 * min(self.cpu)
+        out["cpu1rest"] = 1e3 * min(self.cpu_rest)
+        return out
+
+
+def _time_rows(rows, frames: int) -> None:
+    """Warm every row, then ``frames`` rounds of one timed step per row, then as many rounds on one thread."""
+    for r in rows:
+        r.step()                                             # warm-up / compile
+    for _ in range(frames):
+        for r in rows:
+            r.timed_step()
     before = numba.get_num_threads()
     numba.set_num_threads(1)
-    scorer.clock = time.thread_time
     try:
-        cpu, cpu_rest = [], []
         for _ in range(max(3, frames)):
-            lik0 = scorer.seconds["likelihood"]
-            t0 = time.thread_time()
-            particles, _ = filt.step(particles, loglik, rng)
-            cpu.append(time.thread_time() - t0)
-            cpu_rest.append(cpu[-1] - (scorer.seconds["likelihood"] - lik0))
+            for r in rows:
+                r.cpu_step()
     finally:
         numba.set_num_threads(before)
-        scorer.clock = time.perf_counter
-    out["cpu1"] = 1e3 * min(cpu)
-    out["cpu1rest"] = 1e3 * min(cpu_rest)
-    return out
 
 
 def run(args) -> None:
@@ -247,8 +281,10 @@ def run(args) -> None:
         (f"APF-5 {half_label} (before)", lambda: annealed(_ReferenceBaseline(std), True), _ReferenceScorer,
          obs_half, half),
         (f"APF-5 {half_label}", lambda: annealed(BaselineDynamics(std)), PoseLikelihood, obs_half, half),
-        (f"APF-5 {half_label}, parallel FK", lambda: annealed(BaselineDynamics(std)),
-         lambda b, s: PoseLikelihood(b, s, parallel_kinematics=True), obs_half, half),
+        (f"APF-5 {half_label}, FK as its own pass", lambda: annealed(BaselineDynamics(std)),
+         lambda b, s: PoseLikelihood(b, s, fused=False), obs_half, half),
+        (f"APF-5 1/4 res {settings_label(half)}", lambda: annealed(BaselineDynamics(std)), PoseLikelihood,
+         obs_quarter, half),
         (f"APF-5 1/4 res {settings_label(quarter)}", lambda: annealed(BaselineDynamics(std)), PoseLikelihood,
          obs_quarter, quarter),
     ]
@@ -259,17 +295,20 @@ def run(args) -> None:
     print("APF-5 = annealed filter, Baseline dynamics, 5 layers; ms per frame; rest = step - lik; "
           "cpu1 (cpu1rest) = min CPU ms of a step (of its rest) on 1 thread")
     cols = ("total", "dynamics", "kinem", "lik", "beta", "resample", "rest", "cpu1", "cpu1rest")
-    print(f"{'method':44s} {'frames/s':>8s} " + " ".join(f"{c:>8s}" for c in cols) + f" {'ratio rest, cpu1rest':>12s}")
+    print(f"{'method':50s} {'frames/s':>8s} " + " ".join(f"{c:>8s}" for c in cols) + f" {'ratio rest, cpu1rest':>12s}")
     ref = None
-    for name, make, scorer_cls, obs, settings in rows:
+    made = []
+    for i, (name, make, scorer_cls, obs, settings) in enumerate(rows):
         filt, timed = make()
-        scorer = scorer_cls(body, settings)
-        r = _time_filter(filt, scorer, timed, obs, x, P, frames, rng)
+        made.append(_Row(name, filt, scorer_cls(body, settings), timed, obs, x, P, seed=i))
+    _time_rows(made, frames)
+    for row in made:
+        name, filt, obs, r = row.name, row.filt, row.obs, row.summary()
         ratio = ""
         if name.endswith("(before)"):
             ref = r
         elif ref is not None and obs is obs_half and isinstance(filt, AnnealedPF):
             ratio = f"{ref['rest'] / r['rest']:5.1f}x {ref['cpu1rest'] / r['cpu1rest']:4.1f}x"
-        print(f"{name:44s} {1e3 / r['total']:8.2f} " + " ".join(
+        print(f"{name:50s} {1e3 / r['total']:8.2f} " + " ".join(
             "       –" if not np.isfinite(r[c]) else f"{r[c]:8.1f}" for c in cols) + f" {ratio:>12s}")
     print("ratio = rest (before) / rest and cpu1rest (before) / cpu1rest, same process and resolution")

@@ -432,6 +432,14 @@ def _tables(body) -> _BodyTables:
     return tab
 
 
+def kinematic_tables(body) -> tuple:
+    """The body-side inputs of :func:`_pose_cones_valid` in its argument order, from ``offsets`` to
+    ``min_dist`` (C-contiguous; made once per body), for kernels that call it per pose."""
+    tab = _tables(body)
+    return (tab.offsets, FRAME_PARENT, FRAME_DOF_START, FRAME_DOF_COUNT, DOF_AXIS, SEGMENT_FRAME, tab.seg_vec,
+            tab.seg_u, tab.seg_v, DOF_LOWER, DOF_UPPER, COLLISION_PAIRS, tab.min_dist)
+
+
 def pose_cones_validity(poses, body, cones_out: np.ndarray | None = None, valid_out: np.ndarray | None = None,
                         parallel: bool | None = None) -> tuple[np.ndarray, np.ndarray]:
     """(cones (P,15,4,3), valid (P,) bool) of poses (P,40) in one pass (module docstring).
@@ -448,11 +456,8 @@ def pose_cones_validity(poses, body, cones_out: np.ndarray | None = None, valid_
     v = valid_out
     if v is None or v.shape != (P,) or v.dtype != np.bool_:
         v = np.empty(P, dtype=np.bool_)
-    tab = _tables(body)
     if parallel is None:
         parallel = P >= PARALLEL_MIN_POSES
     driver = pose_cones_validity_kernel if parallel else pose_cones_validity_serial
-    driver(x, tab.offsets, FRAME_PARENT, FRAME_DOF_START, FRAME_DOF_COUNT, DOF_AXIS,
-                               SEGMENT_FRAME, tab.seg_vec, tab.seg_u, tab.seg_v, DOF_LOWER, DOF_UPPER,
-                               COLLISION_PAIRS, tab.min_dist, c, v)
+    driver(x, *kinematic_tables(body), c, v)
     return c, v

@@ -38,7 +38,7 @@ import numba
 import numpy as np
 from numba import prange
 
-from .._jit import pjit
+from .._jit import njit, pjit
 from ..errors import InputError
 from .camera import Camera
 from .outline import (bridge_sides, check_cones, cone_pixel_radius, ellipse_table, long_sides, project_cone,
@@ -120,6 +120,113 @@ class FrameObservation:
         return PreparedObservation(base[0], base[1], base[2], cost[0], cost[1])
 
 
+@njit(error_model="numpy", inline="always")
+def score_particle(cp, radii, cams, H, W, fbits, f_count, cost, cosp, sinp, cosq, sinq, small_px, K, weights,
+                   need_sil, need_edge, scratch, energies, p):
+    """Σ_c [w_sil E_sil + w_bi E_bi + w_edge E_edge] of one particle's cones cp (S,4,3) over all
+    cameras, its energies written to energies[p] (C,3). Serial worker of the kernels below; the rest
+    are the kernel's inputs and its chunk's scratch (:func:`chunk_scratch`, one tuple: an inlined
+    function takes at most 32 arguments). Inlined, so that LLVM sees that the scratch arrays do not
+    alias (as arguments of a called function they would block the vectorised loops: 35% slower)."""
+    px, py, order, hx, hy, hidx, nv, na, ms, sides, eidx, tk, yc, sl, bits = scratch
+    S = cp.shape[0]
+    C = cams.shape[0]
+    outside = C * H * W                             # the last entry of cost: 1, a sample off the image
+    NW = (W + 63) >> 6
+    uW = np.uint64(W)
+    uH = np.uint64(H)
+    V = px.shape[0] + 1                             # hull slot stride, 2M + 1 (see chunk_scratch)
+    total = 0.0
+    for c in range(C):
+        cam = cams[c]
+        distorted = cam[DISTORTED] != 0.0
+        behind = False
+        for s in range(S):
+            small = small_px > 0.0 and cone_pixel_radius(cp, s, radii, cam) < small_px
+            tc = cosq if small else cosp
+            ts = sinq if small else sinp
+            if project_cone(cp, s, radii, cam, tc, ts, px, py) < 0:
+                behind = True
+                break
+            n, nas = split_hull(px, py, tc.shape[0], order, hx, hy, hidx, s * V, distorted)
+            nv[s] = n
+            na[s] = nas
+            ms[s] = tc.shape[0]
+        e_sil = 1.0
+        e_bi = 1.0
+        e_edge = 1.0
+        if not behind:
+            fc = f_count[c]
+            e_bi = 1.0 if fc > 0 else 0.5
+            if need_sil and fc > 0:
+                r0, r1 = union_bits(hx, hy, nv, V, W, H, yc, sl, bits)
+                tot = 0
+                sf = 0
+                if r0 < r1:
+                    tot, sf = count_bits(bits, fbits, c * H * NW, r0 * NW, r1 * NW)
+                e_sil = (tot - sf) / tot if tot > 0 else 1.0
+                e_bi = 0.5 * e_sil + 0.5 * (fc - sf) / fc
+            if need_edge:
+                acc = 0.0
+                m = 0
+                c0 = c * H * W
+                for s in range(S):
+                    if na[s] > 0:
+                        ns = bridge_sides(hx, hy, s * V, nv[s], na[s], sides)
+                    else:
+                        ns = long_sides(hx, hy, hidx, s * V, nv[s], ms[s], sides)
+                    # the cost-table index of every sample (a branch-free loop LLVM vectorises;
+                    # outside the image: the entry `outside`, which holds 1), then their sum
+                    # in sample order
+                    for q in range(ns):
+                        x0 = sides[q, 0]
+                        y0 = sides[q, 1]
+                        dx = sides[q, 2] - x0
+                        dy = sides[q, 3] - y0
+                        for k in range(K):
+                            t = tk[k]
+                            ix = math.floor(x0 + t * dx + 0.5)        # nearest pixel
+                            iy = math.floor(y0 + t * dy + 0.5)
+                            # as unsigned, a negative coordinate is also ≥ W (≥ H)
+                            inside = (np.uint64(ix) < uW) & (np.uint64(iy) < uH)
+                            eidx[q * K + k] = c0 + iy * W + ix if inside else outside
+                    for i in range(ns * K):
+                        acc += cost[np.uint64(eidx[i])]
+                    m += ns * K
+                if m > 0:
+                    e_edge = acc / m
+        energies[p, c, 0] = e_sil
+        energies[p, c, 1] = e_bi
+        energies[p, c, 2] = e_edge
+        total += weights[0] * e_sil + weights[1] * e_bi + weights[2] * e_edge
+    return total
+
+
+@njit(inline="always")
+def chunk_scratch(S, M, K, H, W):
+    """A chunk's scratch for :func:`score_particle`: projected samples (px, py, order: 2M), hulls
+    (hx, hy, hidx: slot s at s·V, V = 2M + 1), per-cone counts (nv, na, ms), the two long sides, the
+    chamfer sample indices (2K) and positions t_k = (k + ½)/K, the raster's vertex rows and edge
+    slopes (yc, sl) and the row bitmap."""
+    V = 2 * M + 1
+    tk = np.empty(K)
+    for k in range(K):
+        tk[k] = (k + 0.5) / K
+    return (np.empty(2 * M), np.empty(2 * M), np.empty(2 * M, dtype=np.int64), np.empty(S * V), np.empty(S * V),
+            np.empty(S * V, dtype=np.int64), np.zeros(S, dtype=np.int64), np.zeros(S, dtype=np.int64),
+            np.zeros(S, dtype=np.int64), np.zeros((2, 4)), np.empty(2 * K, dtype=np.int64), tk,
+            np.empty(V, dtype=np.int64), np.empty(V), np.zeros(H * ((W + 63) >> 6), dtype=np.uint64))
+
+
+@njit(inline="always")
+def invalid_particle(energies, logp, p):
+    """An invalid particle: log p = −inf, energies NaN."""
+    logp[p] = -np.inf
+    for c in range(energies.shape[1]):
+        for t in range(3):
+            energies[p, c, t] = np.nan
+
+
 @pjit
 def likelihood_kernel(cones, radii, valid, cams, H, W, fbits, f_count, cost, cosp, sinp, cosq, sinq, small_px, K,
                       weights, inv_s2, need_sil, need_edge, energies, logp):
@@ -133,110 +240,71 @@ def likelihood_kernel(cones, radii, valid, cams, H, W, fbits, f_count, cost, cos
     """
     P = cones.shape[0]
     S = cones.shape[1]
-    C = cams.shape[0]
-    outside = C * H * W                             # the last entry of cost: 1, a sample off the image
-    NW = (W + 63) >> 6
-    uW = np.uint64(W)
-    uH = np.uint64(H)
     M = max(cosp.shape[0], cosq.shape[0])
-    V = 2 * M + 1
-    n_chunks = (P + CHUNK - 1) // CHUNK
-    for ch in prange(n_chunks):
-        # per-chunk scratch: projected samples, hulls (slot s at s·V), scanline rows, row bitmap
-        px = np.empty(2 * M)
-        py = np.empty(2 * M)
-        order = np.empty(2 * M, dtype=np.int64)
-        hx = np.empty(S * V)
-        hy = np.empty(S * V)
-        hidx = np.empty(S * V, dtype=np.int64)
-        nv = np.zeros(S, dtype=np.int64)
-        na = np.zeros(S, dtype=np.int64)
-        ms = np.zeros(S, dtype=np.int64)
-        sides = np.zeros((2, 4))
-        eidx = np.empty(2 * K, dtype=np.int64)      # cost-table index of each chamfer sample of a cone
-        tk = np.empty(K)                            # chamfer sample positions t_k = (k + ½)/K
-        for k in range(K):
-            tk[k] = (k + 0.5) / K
-        yc = np.empty(V, dtype=np.int64)
-        bits = np.zeros(H * NW, dtype=np.uint64)
+    for ch in prange((P + CHUNK - 1) // CHUNK):
+        scratch = chunk_scratch(S, M, K, H, W)
         for p in range(ch * CHUNK, min(P, (ch + 1) * CHUNK)):
             if not valid[p]:
-                logp[p] = -np.inf
-                for c in range(C):
-                    for t in range(3):
-                        energies[p, c, t] = np.nan
+                invalid_particle(energies, logp, p)
                 continue
-            cp = cones[p]
-            total = 0.0
-            for c in range(C):
-                cam = cams[c]
-                distorted = cam[DISTORTED] != 0.0
-                behind = False
-                for s in range(S):
-                    small = small_px > 0.0 and cone_pixel_radius(cp, s, radii, cam) < small_px
-                    tc = cosq if small else cosp
-                    ts = sinq if small else sinp
-                    if project_cone(cp, s, radii, cam, tc, ts, px, py) < 0:
-                        behind = True
-                        break
-                    n, nas = split_hull(px, py, tc.shape[0], order, hx, hy, hidx, s * V, distorted)
-                    nv[s] = n
-                    na[s] = nas
-                    ms[s] = tc.shape[0]
-                e_sil = 1.0
-                e_bi = 1.0
-                e_edge = 1.0
-                if not behind:
-                    fc = f_count[c]
-                    e_bi = 1.0 if fc > 0 else 0.5
-                    if need_sil and fc > 0:
-                        r0, r1 = union_bits(hx, hy, nv, V, W, H, yc, bits)
-                        tot = 0
-                        sf = 0
-                        if r0 < r1:
-                            tot, sf = count_bits(bits, fbits, c * H * NW, r0 * NW, r1 * NW)
-                        e_sil = (tot - sf) / tot if tot > 0 else 1.0
-                        e_bi = 0.5 * e_sil + 0.5 * (fc - sf) / fc
-                    if need_edge:
-                        acc = 0.0
-                        m = 0
-                        c0 = c * H * W
-                        for s in range(S):
-                            if na[s] > 0:
-                                ns = bridge_sides(hx, hy, s * V, nv[s], na[s], sides)
-                            else:
-                                ns = long_sides(hx, hy, hidx, s * V, nv[s], ms[s], sides)
-                            # the cost-table index of every sample (a branch-free loop LLVM vectorises;
-                            # outside the image: the entry `outside`, which holds 1), then their sum
-                            # in sample order
-                            for q in range(ns):
-                                x0 = sides[q, 0]
-                                y0 = sides[q, 1]
-                                dx = sides[q, 2] - x0
-                                dy = sides[q, 3] - y0
-                                for k in range(K):
-                                    t = tk[k]
-                                    ix = math.floor(x0 + t * dx + 0.5)        # nearest pixel
-                                    iy = math.floor(y0 + t * dy + 0.5)
-                                    # as unsigned, a negative coordinate is also ≥ W (≥ H)
-                                    inside = (np.uint64(ix) < uW) & (np.uint64(iy) < uH)
-                                    eidx[q * K + k] = c0 + iy * W + ix if inside else outside
-                            for i in range(ns * K):
-                                acc += cost[np.uint64(eidx[i])]
-                            m += ns * K
-                        if m > 0:
-                            e_edge = acc / m
-                energies[p, c, 0] = e_sil
-                energies[p, c, 1] = e_bi
-                energies[p, c, 2] = e_edge
-                total += weights[0] * e_sil + weights[1] * e_bi + weights[2] * e_edge
+            total = score_particle(cones[p], radii, cams, H, W, fbits, f_count, cost, cosp, sinp, cosq, sinq,
+                                   small_px, K, weights, need_sil, need_edge, scratch, energies, p)
             logp[p] = -inv_s2 * total
+
+
+class KernelInputs(NamedTuple):
+    """The observation- and settings-side inputs of the likelihood kernels, in their argument order."""
+    cams: np.ndarray
+    H: int
+    W: int
+    fbits: np.ndarray
+    f_count: np.ndarray
+    cost: np.ndarray
+    cosp: np.ndarray
+    sinp: np.ndarray
+    cosq: np.ndarray
+    sinq: np.ndarray
+    small_px: float
+    K: int
+    weights: np.ndarray
+    inv_s2: float
+
+
+def kernel_inputs(obs: FrameObservation, settings: LikelihoodSettings) -> KernelInputs:
+    """Checked kernel inputs of an observation and likelihood settings (one-line errors on bad settings)."""
+    if not isinstance(obs, FrameObservation):
+        raise InputError(f"likelihood: expected a FrameObservation, got {type(obs).__name__}")
+    prep = obs.prepared(settings.d_max)
+    cosp, sinp = ellipse_table(settings.ellipse_samples)
+    cosq, sinq = ellipse_table(settings.small_cone_samples)
+    small_px = float(settings.small_cone_px)
+    if not small_px >= 0.0:
+        raise InputError(f"likelihood.small_cone_px: expected a pixel radius >= 0, got {settings.small_cone_px}")
+    if small_px > 0.0 and cosq.shape[0] > cosp.shape[0]:
+        raise InputError(f"likelihood.small_cone_samples ({settings.small_cone_samples}) must not exceed "
+                         f"ellipse_samples ({settings.ellipse_samples}); lower it or set small_cone_px: 0")
+    H, W = obs.shape[1:]
+    return KernelInputs(prep.cams, int(H), int(W), prep.fbits.reshape(-1), prep.f_count, prep.cost_flat, cosp, sinp,
+                        cosq, sinq, small_px, int(settings.edge_samples),
+                        np.array(settings.weights, dtype=np.float64), 1.0 / float(settings.sigma) ** 2)
+
+
+class parallel_chunks:
+    """``with parallel_chunks():`` — prange iterations handed out SCHEDULE_CHUNKS at a time (dynamic
+    scheduling: a thread delayed by other load does not hold up the frame)."""
+
+    def __enter__(self):
+        self.prev = numba.set_parallel_chunksize(SCHEDULE_CHUNKS)
+        return self
+
+    def __exit__(self, *exc):
+        numba.set_parallel_chunksize(self.prev)
+        return False
 
 
 def _run(cones, radii, valid, obs: FrameObservation, settings: LikelihoodSettings, need_sil: bool,
          need_edge: bool) -> tuple[np.ndarray, np.ndarray]:
-    if not isinstance(obs, FrameObservation):
-        raise InputError(f"likelihood: expected a FrameObservation, got {type(obs).__name__}")
+    kin = kernel_inputs(obs, settings)
     c, r = check_cones(cones, radii)
     P = c.shape[0]
     if valid is None:
@@ -247,27 +315,12 @@ def _run(cones, radii, valid, obs: FrameObservation, settings: LikelihoodSetting
             raise InputError(f"valid: expected shape ({P},), got {v.shape}")
     # a particle with non-finite cones (a NaN pose that was not flagged) is invalid, never scored
     v = v & np.isfinite(c).all(axis=(1, 2, 3))
-    prep = obs.prepared(settings.d_max)
-    cosp, sinp = ellipse_table(settings.ellipse_samples)
-    cosq, sinq = ellipse_table(settings.small_cone_samples)
-    small_px = float(settings.small_cone_px)
-    if not small_px >= 0.0:
-        raise InputError(f"likelihood.small_cone_px: expected a pixel radius >= 0, got {settings.small_cone_px}")
-    if small_px > 0.0 and cosq.shape[0] > cosp.shape[0]:
-        raise InputError(f"likelihood.small_cone_samples ({settings.small_cone_samples}) must not exceed "
-                         f"ellipse_samples ({settings.ellipse_samples}); lower it or set small_cone_px: 0")
     energies = np.empty((P, len(obs.cameras), 3))
     logp = np.empty(P)
-    H, W = obs.shape[1:]
-    # dynamic scheduling in small chunks: a thread delayed by other load does not hold up the frame
-    prev = numba.set_parallel_chunksize(SCHEDULE_CHUNKS)
-    try:
-        likelihood_kernel(c, r, v, prep.cams, H, W, prep.fbits.reshape(-1), prep.f_count, prep.cost_flat,
-                          cosp, sinp, cosq, sinq, small_px, int(settings.edge_samples),
-                          np.array(settings.weights, dtype=np.float64), 1.0 / float(settings.sigma) ** 2,
-                          bool(need_sil), bool(need_edge), energies, logp)
-    finally:
-        numba.set_parallel_chunksize(prev)
+    with parallel_chunks():
+        likelihood_kernel(c, r, v, kin.cams, kin.H, kin.W, kin.fbits, kin.f_count, kin.cost, kin.cosp, kin.sinp,
+                          kin.cosq, kin.sinq, kin.small_px, kin.K, kin.weights, kin.inv_s2, bool(need_sil),
+                          bool(need_edge), energies, logp)
     return logp, energies
 
 
