@@ -128,7 +128,7 @@ def score_particle(cp, radii, cams, H, W, fbits, f_count, cost, cosp, sinp, cosq
     are the kernel's inputs and its chunk's scratch (:func:`chunk_scratch`, one tuple: an inlined
     function takes at most 32 arguments). Inlined, so that LLVM sees that the scratch arrays do not
     alias (as arguments of a called function they would block the vectorised loops: 35% slower)."""
-    px, py, order, hx, hy, hidx, nv, na, ms, sides, eidx, tk, yc, sl, bits = scratch
+    px, py, order, hx, hy, hidx, nv, na, ms, sides, eidx, tk, yc, bits = scratch
     S = cp.shape[0]
     C = cams.shape[0]
     outside = C * H * W                             # the last entry of cost: 1, a sample off the image
@@ -159,7 +159,7 @@ def score_particle(cp, radii, cams, H, W, fbits, f_count, cost, cosp, sinp, cosq
             fc = f_count[c]
             e_bi = 1.0 if fc > 0 else 0.5
             if need_sil and fc > 0:
-                r0, r1 = union_bits(hx, hy, nv, V, W, H, yc, sl, bits)
+                r0, r1 = union_bits(hx, hy, nv, V, W, H, yc, bits)
                 tot = 0
                 sf = 0
                 if r0 < r1:
@@ -206,8 +206,8 @@ def score_particle(cp, radii, cams, H, W, fbits, f_count, cost, cosp, sinp, cosq
 def chunk_scratch(S, M, K, H, W):
     """A chunk's scratch for :func:`score_particle`: projected samples (px, py, order: 2M), hulls
     (hx, hy, hidx: slot s at s·V, V = 2M + 1), per-cone counts (nv, na, ms), the two long sides, the
-    chamfer sample indices (2K) and positions t_k = (k + ½)/K, the raster's vertex rows and edge
-    slopes (yc, sl) and the row bitmap."""
+    chamfer sample indices (2K) and positions t_k = (k + ½)/K, the raster's vertex rows (yc) and
+    the row bitmap."""
     V = 2 * M + 1
     tk = np.empty(K)
     for k in range(K):
@@ -215,7 +215,7 @@ def chunk_scratch(S, M, K, H, W):
     return (np.empty(2 * M), np.empty(2 * M), np.empty(2 * M, dtype=np.int64), np.empty(S * V), np.empty(S * V),
             np.empty(S * V, dtype=np.int64), np.zeros(S, dtype=np.int64), np.zeros(S, dtype=np.int64),
             np.zeros(S, dtype=np.int64), np.zeros((2, 4)), np.empty(2 * K, dtype=np.int64), tk,
-            np.empty(V, dtype=np.int64), np.empty(V), np.zeros(H * ((W + 63) >> 6), dtype=np.uint64))
+            np.empty(V, dtype=np.int64), np.zeros(H * ((W + 63) >> 6), dtype=np.uint64))
 
 
 @njit(inline="always")

@@ -65,33 +65,30 @@ def popcount64(typingctx, x):
 
 
 @njit(error_model="numpy", inline="always")
-def _chain_edge(hx, hy, yc, sl, base, n, i, j, ry, forward):
+def _chain_edge(hx, hy, yc, base, n, i, j, ry, forward):
     """Walk a polygon chain from its edge i → j (forward: j = i + 1, else j = i − 1, cyclic) to the
-    first edge whose lower end lies below row ry (⌈v_j⌉ > ry); returns (i, j, x_i, y_i, dx/dy).
-
-    dx/dy is read from the table sl of edge slopes (sl[k] of the edge k → k + 1, the same quotient
-    for both directions of an edge: numerator and denominator change sign exactly)."""
+    first edge whose lower end lies below row ry (⌈v_j⌉ > ry); returns (i, j, x_i, y_i, dx/dy)."""
     while yc[np.uint64(j)] <= ry:
         i = j
         if forward:
             j = i + 1 if i + 1 < n else 0
         else:
             j = i - 1 if i > 0 else n - 1
-    return i, j, hx[np.uint64(base + i)], hy[np.uint64(base + i)], sl[np.uint64(i if forward else j)]
+    xa = hx[np.uint64(base + i)]
+    ya = hy[np.uint64(base + i)]
+    return i, j, xa, ya, (hx[np.uint64(base + j)] - xa) / (hy[np.uint64(base + j)] - ya)
 
 
 @njit(error_model="numpy")
-def union_bits(hx, hy, nv, V, W, H, yc, sl, bits):
+def union_bits(hx, hy, nv, V, W, H, yc, bits):
     """OR the pixels of the S convex polygons (hx, hy)[s·V : s·V + nv[s]] into the flat row bitmap
     ``bits`` (H·NW,), NW = ⌈W/64⌉ (row y holds words y·NW … y·NW + NW − 1); returns the row range
     [r0, r1) touched (r0 ≥ r1: none).
 
     Per polygon: walks the right chain (forward from the top vertex) and the left chain (backward)
-    row by row; rows are clipped to [0, H), columns to [0, W); ``yc`` (≥ max nv,) int64 and ``sl``
-    (≥ max nv,) float64 are scratch for the vertices' ⌈v⌉ and the edges' slopes. One call per item
-    (its polygons in one loop), with unsigned indices (no wrap-around arithmetic) and a single exit,
-    so that no reference counting is left in it. The slopes of all edges are computed before the
-    row walk, in a loop LLVM vectorises, so that no division is on the walk's critical path.
+    row by row; rows are clipped to [0, H), columns to [0, W); ``yc`` (≥ max nv,) int64 is scratch
+    for the vertices' ⌈v⌉. One call per item (its polygons in one loop), with unsigned indices
+    (no wrap-around arithmetic) and a single exit, so that no reference counting is left in it.
     """
     NW = (W + 63) >> 6
     fW = float(W)
@@ -117,22 +114,17 @@ def union_bits(hx, hy, nv, V, W, H, yc, sl, bits):
         r1 = min(math.ceil(ymax), H)
         if r0 >= r1:
             continue
-        for i in range(n - 1):                           # slope of edge i → i + 1
-            sl[np.uint64(i)] = ((hx[np.uint64(base + i + 1)] - hx[np.uint64(base + i)])
-                                / (hy[np.uint64(base + i + 1)] - hy[np.uint64(base + i)]))
-        sl[np.uint64(n - 1)] = (hx[np.uint64(base)] - hx[np.uint64(base + n - 1)]) / (hy[np.uint64(base)]
-                                                                                      - hy[np.uint64(base + n - 1)])
         R0 = min(R0, r0)
         R1 = max(R1, r1)
         # current right edge R_i → R_i+1 (forward) and left edge L_i−1 ← L_i (backward)
-        ir, jr, xa_r, ya_r, sl_r = _chain_edge(hx, hy, yc, sl, base, n, top, top + 1 if top + 1 < n else 0, r0, True)
-        il, jl, xa_l, ya_l, sl_l = _chain_edge(hx, hy, yc, sl, base, n, top, top - 1 if top > 0 else n - 1, r0, False)
+        ir, jr, xa_r, ya_r, sl_r = _chain_edge(hx, hy, yc, base, n, top, top + 1 if top + 1 < n else 0, r0, True)
+        il, jl, xa_l, ya_l, sl_l = _chain_edge(hx, hy, yc, base, n, top, top - 1 if top > 0 else n - 1, r0, False)
         row = r0 * NW
         for ry in range(r0, r1):
             if ry >= yc[np.uint64(jr)]:
-                ir, jr, xa_r, ya_r, sl_r = _chain_edge(hx, hy, yc, sl, base, n, ir, jr, ry, True)
+                ir, jr, xa_r, ya_r, sl_r = _chain_edge(hx, hy, yc, base, n, ir, jr, ry, True)
             if ry >= yc[np.uint64(jl)]:
-                il, jl, xa_l, ya_l, sl_l = _chain_edge(hx, hy, yc, sl, base, n, il, jl, ry, False)
+                il, jl, xa_l, ya_l, sl_l = _chain_edge(hx, hy, yc, base, n, il, jl, ry, False)
             xl = xa_l + (ry - ya_l) * sl_l
             xr = xa_r + (ry - ya_r) * sl_r
             a = math.ceil(min(max(xl, 0.0), fW))
@@ -203,10 +195,9 @@ def counts_kernel(hulls, nverts, W, H, fbits, f_count, out):
         hx = np.empty(S * V)
         hy = np.empty(S * V)
         yc = np.empty(V, dtype=np.int64)
-        sl = np.empty(V)
         bits = np.zeros(H * NW, dtype=np.uint64)
         _load_item(hulls, nverts, n, hx, hy, V)
-        r0, r1 = union_bits(hx, hy, nverts[n], V, W, H, yc, sl, bits)
+        r0, r1 = union_bits(hx, hy, nverts[n], V, W, H, yc, bits)
         tot = 0
         sf = 0
         if r0 < r1:
@@ -228,10 +219,9 @@ def raster_kernel(hulls, nverts, masks):
         hx = np.empty(S * V)
         hy = np.empty(S * V)
         yc = np.empty(V, dtype=np.int64)
-        sl = np.empty(V)
         bits = np.zeros(H * ((W + 63) // 64), dtype=np.uint64)
         _load_item(hulls, nverts, n, hx, hy, V)
-        r0, r1 = union_bits(hx, hy, nverts[n], V, W, H, yc, sl, bits)
+        r0, r1 = union_bits(hx, hy, nverts[n], V, W, H, yc, bits)
         bits_to_mask(bits, r0, r1, masks[n])
 
 
