@@ -16,10 +16,12 @@ An invalid pose (``valid`` False, or non-finite cones) gets −inf. A particle w
 front of camera c (a sample at z_c ≤ NEAR_PLANE_MM) gets E = 1 for every term in that camera.
 
 One kernel call (:func:`likelihood_kernel`) scores all particles over all cameras, parallel over
-chunks of particles, each chunk owning its scratch (hull buffers, scanline rows, a row bitmap):
-per camera it builds the 15 outlines (:func:`~fasttrack.vision.outline.split_hull`, which also
-gives the two bridges that are the long sides), scan-fills them into the bitmap and counts |S|
-and |S∧F| by popcount against the packed foreground rows (:mod:`fasttrack.vision.raster`), and
+chunks of particles, each chunk owning its scratch (:func:`chunk_scratch`: hull buffers, scanline
+rows, a row bitmap). Each particle is scored by one inlined worker (:func:`score_particle`, shared
+with the tracker's pose kernel :func:`fasttrack.tracking.scoring.pose_likelihood_kernel`, which
+makes each pose's cones in the same pass): per camera it builds the 15 outlines
+(:func:`~fasttrack.vision.outline.split_hull`, which also gives the two bridges that are the long
+sides), scan-fills them into the bitmap and counts |S| and |S∧F| by popcount against the packed foreground rows (:mod:`fasttrack.vision.raster`), and
 sums the chamfer cost over the long sides. Results do not depend on the thread count (chunks are
 scheduled dynamically, SCHEDULE_CHUNKS at a time, so that a thread slowed by other load does not
 hold up the frame). With ``small_cone_px`` > 0 a cone whose pixel radius is below it is outlined
