@@ -40,6 +40,8 @@ evaluation:
 methods:
   - {name: baseline, dynamics: baseline}
   - {name: crbm, dynamics: model}
+  # the same CRBM trained for the paper's 5000 epochs (every other prior here: 500)
+  - {name: crbm_e5000, dynamics: model, model: {epochs: 5000}}
   # imCRBM-10U: the statistics of a mini-batch are shared among 10 components, so each component learns at
   # about lr/10 with the paper's rate: 10x the paper's rates (lr 1e-2, lr_A 1e-4), 500 epochs, tracked at the
   # learning temperature tau = 100 (at tau = 1 its predictive spread collapses; docs/RESULTS.md section 5)
