@@ -120,13 +120,15 @@ def union_bits(hx, hy, nv, V, W, H, yc, bits):
         ir, jr, xa_r, ya_r, sl_r = _chain_edge(hx, hy, yc, base, n, top, top + 1 if top + 1 < n else 0, r0, True)
         il, jl, xa_l, ya_l, sl_l = _chain_edge(hx, hy, yc, base, n, top, top - 1 if top > 0 else n - 1, r0, False)
         row = r0 * NW
+        fy = float(r0)                                   # = ry, counted in floating point (exact)
         for ry in range(r0, r1):
             if ry >= yc[np.uint64(jr)]:
                 ir, jr, xa_r, ya_r, sl_r = _chain_edge(hx, hy, yc, base, n, ir, jr, ry, True)
             if ry >= yc[np.uint64(jl)]:
                 il, jl, xa_l, ya_l, sl_l = _chain_edge(hx, hy, yc, base, n, il, jl, ry, False)
-            xl = xa_l + (ry - ya_l) * sl_l
-            xr = xa_r + (ry - ya_r) * sl_r
+            xl = xa_l + (fy - ya_l) * sl_l
+            xr = xa_r + (fy - ya_r) * sl_r
+            fy += 1.0
             a = math.ceil(min(max(xl, 0.0), fW))
             b = math.ceil(min(max(xr, 0.0), fW)) - 1     # last pixel
             if a <= b:                                   # bits a … b of the row
