@@ -7,7 +7,8 @@ Scene: the body of :func:`~fasttrack.body.body_from_lengths` in a bent-arm, bent
 (root σ 40 mm, joints σ 0.1 rad), i.e. a tracker's particle cloud.
 
 Figures (medians over ``args.repeats`` repeats after a compiling warm-up, min in brackets, and the
-min CPU time on one thread, which other processes on the machine disturb much less):
+min CPU time on one thread, which other processes on the machine disturb much less; the likelihood
+rows are timed in interleaved rounds, one call of each row in turn):
 
 * FK + cones of P poses (:func:`~fasttrack.body.kinematics.pose_cones`), for context;
 * :func:`~fasttrack.vision.likelihood.log_likelihood` with the default settings (bidirectional
@@ -68,6 +69,32 @@ def _cpu_one_thread(fn, repeats: int) -> float:
         return _times(fn, repeats, clock=time.thread_time)[1]
     finally:
         numba.set_num_threads(before)
+
+
+def _interleaved(fns, repeats: int) -> tuple[list, list]:
+    """Per function: (median, min) wall seconds and the min CPU seconds on one Numba thread, timed in
+    ``repeats`` rounds that call every function once in turn (after a warm-up call each), so that a
+    slow spell of the machine falls on every row alike rather than on whichever row it overlaps."""
+    for f in fns:
+        f()
+    wall = [[] for _ in fns]
+    for _ in range(repeats):
+        for i, f in enumerate(fns):
+            t0 = time.perf_counter()
+            f()
+            wall[i].append(time.perf_counter() - t0)
+    cpu = [np.inf] * len(fns)
+    before = numba.get_num_threads()
+    numba.set_num_threads(1)
+    try:
+        for _ in range(repeats):
+            for i, f in enumerate(fns):
+                t0 = time.thread_time()
+                f()
+                cpu[i] = min(cpu[i], time.thread_time() - t0)
+    finally:
+        numba.set_num_threads(before)
+    return [(float(np.median(w)), float(np.min(w))) for w in wall], cpu
 
 
 def scene():
@@ -152,11 +179,13 @@ def run(args) -> None:
     if not quick:
         rows += [(1, 0.25, fast), (4, 0.5, replace(st, edge=0.0)), (4, 0.5, replace(st, bidirectional=0.0)),
                  (4, 0.25, replace(st, ellipse_samples=6)), (4, 0.25, replace(st, ellipse_samples=12))]
+    made = []
     for C, scale, s in rows:
         obs = make_synthetic_observation(pose, body, cams[:C], scale)
+        made.append((C, obs, s, lambda obs=obs, s=s: log_likelihood(cones, body.radii, None, obs, s)))
+    wall, cpu = _interleaved([f for *_, f in made], repeats)
+    for (C, obs, s, _), (med, mn), cpu1 in zip(made, wall, cpu):
         H, W = obs.fg.shape[1:]
-        med, mn = _times(lambda: log_likelihood(cones, body.radii, None, obs, s), repeats)
-        cpu1 = _cpu_one_thread(lambda: log_likelihood(cones, body.radii, None, obs, s), repeats)
         valid = np.ones(Pr, dtype=bool)
         ref, _ = _times(lambda: likelihood_reference(cones[:Pr], body.radii, valid, obs, s, rasterizer="cv2",
                                                      outlines="cv2"), max(1, repeats // 3))
