@@ -15,3 +15,60 @@ def median_seconds(fn, repeats: int) -> float:
         fn()
         ts.append(time.perf_counter() - t0)
     return float(np.median(ts))
+
+
+#: inner iterations of the probe's work item (about 3 ms per call on one core here)
+PROBE_WORK = 30000
+
+
+def _probe_kernel():
+    from numba import prange
+
+    from .._jit import pjit
+
+    @pjit(cache=False)
+    def probe(n, out):
+        """Four independent multiply-add chains per item: pure compute, no memory traffic."""
+        for i in prange(out.shape[0]):
+            a0 = 1.0 + i
+            a1 = 2.0
+            a2 = 3.0
+            a3 = 4.0
+            for _ in range(n):
+                a0 = a0 * 0.9999 + 0.5
+                a1 = a1 * 0.9999 + 0.5
+                a2 = a2 * 0.9999 + 0.5
+                a3 = a3 * 0.9999 + 0.5
+            out[i] = a0 + a1 + a2 + a3
+    return probe
+
+
+_PROBE = None
+
+
+def parallel_speedup(repeats: int = 15) -> tuple[float, int]:
+    """(t(1 thread) / t(all threads), threads) of a pure-compute parallel loop: medians over ``repeats``
+    calls of ~3 ms each. It reads the number of threads at work (2.0 on two idle cores); on a shared
+    or virtual machine it drops when other work holds a core, and every parallel figure printed beside
+    it is then slower by about the same factor."""
+    import numba
+    global _PROBE
+    if _PROBE is None:
+        _PROBE = _probe_kernel()
+    out = np.empty(64)
+    threads = numba.get_num_threads()
+    _PROBE(10, out)
+    t_all = median_seconds(lambda: _PROBE(PROBE_WORK, out), repeats)
+    numba.set_num_threads(1)
+    try:
+        t_one = median_seconds(lambda: _PROBE(PROBE_WORK, out), repeats)
+    finally:
+        numba.set_num_threads(threads)
+    return t_one / t_all, threads
+
+
+def probe_line(when: str) -> str:
+    """One line for a benchmark's output: the parallel speed-up of :func:`parallel_speedup` now."""
+    s, n = parallel_speedup()
+    return (f"parallel probe ({when}): {n} threads run a pure-compute loop {s:.2f}x faster than one "
+            f"(about {n}x on idle cores; less: other work holds a core and the parallel figures are slower)")

@@ -1,13 +1,16 @@
 """``fasttrack bench AREA``: print speed figures (medians over repeats, ratios to plain references).
 
 Areas are modules of :mod:`fasttrack.bench` with ``run(args)``. Benchmarks never
-assert on time; they print what they measured on this machine.
+assert on time; they print what they measured on this machine, with the parallel speed-up of a
+pure-compute probe before and after each area (:func:`fasttrack.bench.parallel_speedup`), so that
+a spell in which other work held a core shows beside the figures it slowed.
 """
 from __future__ import annotations
 
 import importlib
 
 from .._jit import set_threads
+from ..bench import probe_line
 from ..errors import InputError
 
 HELP = "print speed benchmarks: body, models, vision, observe, render, track, or all"
@@ -35,5 +38,7 @@ def main(args) -> int:
                 continue
             raise
         print(f"# fasttrack bench {area}", flush=True)
+        print(probe_line("before"), flush=True)
         mod.run(args)
+        print(probe_line("after"), flush=True)
     return 0
