@@ -141,7 +141,8 @@ class _ReferenceBaseline:
 
 
 class _ReferenceScorer:
-    """FK, cones and validity as three kernels, then the image likelihood, with the scorer's timers (the old pipeline)."""
+    """FK, cones and validity as three kernels, then the image likelihood, with the scorer's timers
+    (the old pipeline)."""
 
     def __init__(self, body, settings):
         self.body = body

@@ -21,8 +21,8 @@ rows, a row bitmap). Each particle is scored by one inlined worker (:func:`score
 with the tracker's pose kernel :func:`fasttrack.tracking.scoring.pose_likelihood_kernel`, which
 makes each pose's cones in the same pass): per camera it builds the 15 outlines
 (:func:`~fasttrack.vision.outline.split_hull`, which also gives the two bridges that are the long
-sides), scan-fills them into the bitmap and counts |S| and |S∧F| by popcount against the packed foreground rows (:mod:`fasttrack.vision.raster`), and
-sums the chamfer cost over the long sides. Results do not depend on the thread count (chunks are
+sides), scan-fills them into the bitmap and counts |S| and |S∧F| by popcount against the packed
+foreground rows (:mod:`fasttrack.vision.raster`), and sums the chamfer cost over the long sides. Results do not depend on the thread count (chunks are
 scheduled dynamically, SCHEDULE_CHUNKS at a time, so that a thread slowed by other load does not
 hold up the frame). With ``small_cone_px`` > 0 a cone whose pixel radius is below it is outlined
 with ``small_cone_samples`` points per ellipse (:func:`~fasttrack.vision.outline.cone_pixel_radius`).
