@@ -6,6 +6,24 @@ import time
 import numpy as np
 
 
+def cpu_one_thread(fn, repeats: int) -> float:
+    """Minimum process CPU seconds of ``fn()`` on one Numba thread, after a warm-up call (robust to
+    other load on the machine)."""
+    import numba
+    before = numba.get_num_threads()
+    numba.set_num_threads(1)
+    try:
+        fn()
+        ts = []
+        for _ in range(max(repeats, 1)):
+            t0 = time.process_time()
+            fn()
+            ts.append(time.process_time() - t0)
+        return float(np.min(ts))
+    finally:
+        numba.set_num_threads(before)
+
+
 def median_seconds(fn, repeats: int) -> float:
     """Median wall time (s) of ``fn()`` over ``repeats`` calls, after one warm-up call (compilation, caches)."""
     fn()
@@ -57,7 +75,6 @@ def parallel_speedup(repeats: int = 15) -> tuple[float, int]:
         _PROBE = _probe_kernel()
     out = np.empty(64)
     threads = numba.get_num_threads()
-    _PROBE(10, out)
     t_all = median_seconds(lambda: _PROBE(PROBE_WORK, out), repeats)
     numba.set_num_threads(1)
     try:

@@ -16,12 +16,11 @@ the machine affects much less. Ratios are to the reference measured in the same 
 from __future__ import annotations
 
 import os
-import time
 
 import numba
 import numpy as np
 
-from . import median_seconds
+from . import cpu_one_thread, median_seconds
 from ..models import kernels as kn, naive, train as tr
 from ..models.params import init_params
 from ..models.predict import predict_keys
@@ -30,22 +29,6 @@ from ..models.settings import ModelSettings
 D, H = 40, 100
 #: float32 and float64 samples of one particle "agree" (every decision the same) within this
 SAME_TOL = 1e-4
-
-
-def _cpu_one_thread(fn, repeats: int) -> float:
-    """Minimum process CPU seconds of ``fn()`` on one Numba thread, after a warm-up call."""
-    before = numba.get_num_threads()
-    numba.set_num_threads(1)
-    try:
-        fn()
-        ts = []
-        for _ in range(max(repeats, 1)):
-            t0 = time.process_time()
-            fn()
-            ts.append(time.process_time() - t0)
-        return float(np.min(ts))
-    finally:
-        numba.set_num_threads(before)
 
 
 def _model(K, N, rng, scale=0.05):
@@ -68,7 +51,7 @@ def _train_rates(K, N, repeats, n_cases, rng):
             for b in range(0, n_cases, s.batch):
                 tr.train_step(p, v, X[b:b + s.batch], Hh[b:b + s.batch], lab[b:b + s.batch], rng, s, s.momentum)
         out[kernel] = n_cases / median_seconds(epoch, max(repeats, 1))
-        out[kernel + "_cpu1"] = n_cases / _cpu_one_thread(epoch, repeats)
+        out[kernel + "_cpu1"] = n_cases / cpu_one_thread(epoch, repeats)
     s = ModelSettings(components=K, order=N)
     B = 100 if K == 1 else 20
 
@@ -89,7 +72,7 @@ def _predict_times(K, repeats, P, G, rng):
     out = {}
     for prec in ("float64", "float32"):
         out[prec] = median_seconds(lambda: predict_keys(p, hist, G, 1.0, keys, prec), max(repeats, 1))
-        out[prec + "_cpu1"] = _cpu_one_thread(lambda: predict_keys(p, hist, G, 1.0, keys, prec), repeats)
+        out[prec + "_cpu1"] = cpu_one_thread(lambda: predict_keys(p, hist, G, 1.0, keys, prec), repeats)
     Pn = 4 if K == 10 else 10
     uq, uh = kn.step_uniforms(keys[:Pn], G, H)
     out["naive"] = median_seconds(lambda: naive.predict(p, hist[:Pn], G, 1.0, uq, uh), 1) * P / Pn

@@ -61,16 +61,6 @@ def _times(fn, repeats: int, clock=time.perf_counter) -> tuple[float, float]:
     return float(np.median(ts)), float(np.min(ts))
 
 
-def _cpu_one_thread(fn, repeats: int) -> float:
-    """Min CPU seconds of ``fn()`` on one Numba thread (thread_time: robust to other load)."""
-    before = numba.get_num_threads()
-    numba.set_num_threads(1)
-    try:
-        return _times(fn, repeats, clock=time.thread_time)[1]
-    finally:
-        numba.set_num_threads(before)
-
-
 def _interleaved(fns, repeats: int) -> tuple[list, list]:
     """Per function: (median, min) wall seconds and the min CPU seconds on one Numba thread, timed in
     ``repeats`` rounds that call every function once in turn (after a warm-up call each), so that a
