@@ -35,18 +35,19 @@ def median_seconds(fn, repeats: int) -> float:
     return float(np.median(ts))
 
 
-#: inner iterations of the probe's work item (about 3 ms per call on one core here)
-PROBE_WORK = 30000
+#: inner iterations of the probes' work items (about 3 ms per call of each on one core here)
+PROBE_WORK = {"latency": 30000, "throughput": 15000}
 
 
-def _probe_kernel():
+def _probe_kernels():
     from numba import prange
 
     from .._jit import pjit
 
     @pjit(cache=False)
-    def probe(n, out):
-        """Four independent multiply-add chains per item: pure compute, no memory traffic."""
+    def latency(n, out):
+        """Four dependent multiply-add chains per item: bound by the latency of the floating-point
+        units, so two threads on one core's two hardware threads also run it about twice as fast."""
         for i in prange(out.shape[0]):
             a0 = 1.0 + i
             a1 = 2.0
@@ -58,34 +59,54 @@ def _probe_kernel():
                 a2 = a2 * 0.9999 + 0.5
                 a3 = a3 * 0.9999 + 0.5
             out[i] = a0 + a1 + a2 + a3
-    return probe
+
+    @pjit(cache=False)
+    def throughput(n, out):
+        """64 independent multiply-add chains per item (vectorised): bound by the core's execution
+        ports, like the likelihood kernels, so it runs faster on two threads only as far as each
+        thread has a core of its own."""
+        for i in prange(out.shape[0]):
+            a = np.empty(64)
+            for j in range(64):
+                a[j] = 1.0 + i + j
+            for _ in range(n):
+                for j in range(64):
+                    a[j] = a[j] * 0.9999 + 0.5
+            out[i] = a.sum()
+    return {"latency": latency, "throughput": throughput}
 
 
-_PROBE = None
+_PROBES = None
 
 
-def parallel_speedup(repeats: int = 15) -> tuple[float, int]:
-    """(t(1 thread) / t(all threads), threads) of a pure-compute parallel loop: medians over ``repeats``
-    calls of ~3 ms each. It reads the number of threads at work (2.0 on two idle cores); on a shared
-    or virtual machine it drops when other work holds a core, and every parallel figure printed beside
-    it is then slower by about the same factor."""
+def parallel_speedup(repeats: int = 15, kind: str = "latency") -> tuple[float, int]:
+    """(t(1 thread) / t(all threads), threads) of a pure-compute parallel loop (``kind``: "latency"
+    or "throughput", see :func:`_probe_kernels`): medians over ``repeats`` calls of ~3 ms each. It
+    reads the number of threads at work (2.0 on two idle cores); on a shared or virtual machine it
+    drops when other work holds a core, and every parallel figure printed beside it is then slower
+    by about the same factor."""
     import numba
-    global _PROBE
-    if _PROBE is None:
-        _PROBE = _probe_kernel()
+    global _PROBES
+    if _PROBES is None:
+        _PROBES = _probe_kernels()
+    probe = _PROBES[kind]
+    work = PROBE_WORK[kind]
     out = np.empty(64)
     threads = numba.get_num_threads()
-    t_all = median_seconds(lambda: _PROBE(PROBE_WORK, out), repeats)
+    t_all = median_seconds(lambda: probe(work, out), repeats)
     numba.set_num_threads(1)
     try:
-        t_one = median_seconds(lambda: _PROBE(PROBE_WORK, out), repeats)
+        t_one = median_seconds(lambda: probe(work, out), repeats)
     finally:
         numba.set_num_threads(threads)
     return t_one / t_all, threads
 
 
 def probe_line(when: str) -> str:
-    """One line for a benchmark's output: the parallel speed-up of :func:`parallel_speedup` now."""
-    s, n = parallel_speedup()
-    return (f"parallel probe ({when}): {n} threads run a pure-compute loop {s:.2f}x faster than one "
-            f"(about {n}x on idle cores; less: other work holds a core and the parallel figures are slower)")
+    """One line for a benchmark's output: the parallel speed-ups of both probes of
+    :func:`parallel_speedup` now."""
+    lat, n = parallel_speedup(kind="latency")
+    thr, _ = parallel_speedup(kind="throughput")
+    return (f"parallel probe ({when}): {n} threads run pure-compute loops {lat:.2f}x (latency-bound) and "
+            f"{thr:.2f}x (throughput-bound) faster than one (about {n}x on idle cores; less: other work holds "
+            f"a core, or shares it — the throughput figure — and the parallel figures are slower)")

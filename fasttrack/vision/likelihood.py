@@ -221,6 +221,17 @@ def chunk_scratch(S, M, K, H, W):
 
 
 @njit(inline="always")
+def finite_cones(cones, p):
+    """True if every entry of cones[p] (S,4,3) is finite (a branch-free pass, no early exit)."""
+    ok = True
+    for s in range(cones.shape[1]):
+        for r in range(4):
+            for k in range(3):
+                ok &= math.isfinite(cones[p, s, r, k])
+    return ok
+
+
+@njit(inline="always")
 def invalid_particle(energies, logp, p):
     """An invalid particle: log p = −inf, energies NaN."""
     logp[p] = -np.inf
@@ -235,6 +246,7 @@ def likelihood_kernel(cones, radii, valid, cams, H, W, fbits, f_count, cost, cos
     """Score cones (P,S,4,3) in all cameras (images H×W) → energies (P,C,3) = (E_sil, E_bi, E_edge),
     logp (P,).
 
+    A particle is scored if ``valid[p]`` and its cones are finite (:func:`finite_cones`).
     fbits (C·H·NW,) are the flat packed foreground rows of all cameras, cost (C·H·W + 1,) the flat
     chamfer costs followed by a 1 (the cost of a sample off the image); (cosp, sinp) the ellipse
     table, (cosq, sinq) the one of cones whose pixel radius is below small_px (0: none). Parallel
@@ -246,7 +258,7 @@ def likelihood_kernel(cones, radii, valid, cams, H, W, fbits, f_count, cost, cos
     for ch in prange((P + CHUNK - 1) // CHUNK):
         scratch = chunk_scratch(S, M, K, H, W)
         for p in range(ch * CHUNK, min(P, (ch + 1) * CHUNK)):
-            if not valid[p]:
+            if not (valid[p] and finite_cones(cones, p)):
                 invalid_particle(energies, logp, p)
                 continue
             total = score_particle(cones[p], radii, cams, H, W, fbits, f_count, cost, cosp, sinp, cosq, sinq,
@@ -315,8 +327,6 @@ def _run(cones, radii, valid, obs: FrameObservation, settings: LikelihoodSetting
         v = np.ascontiguousarray(np.asarray(valid, dtype=np.bool_))
         if v.shape != (P,):
             raise InputError(f"valid: expected shape ({P},), got {v.shape}")
-    # a particle with non-finite cones (a NaN pose that was not flagged) is invalid, never scored
-    v = v & np.isfinite(c).all(axis=(1, 2, 3))
     energies = np.empty((P, len(obs.cameras), 3))
     logp = np.empty(P)
     with parallel_chunks():
