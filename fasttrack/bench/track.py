@@ -19,7 +19,9 @@ validity when it is a pass of its own (else inside ``lik``); ``lik`` = the likel
 (:func:`fasttrack.tracking.scoring.pose_likelihood`, or :func:`fasttrack.vision.likelihood.log_likelihood`);
 ``beta`` = β by bisection + tempered weights; ``resample`` = resampling, state copies, estimate;
 ``rest`` = step − lik (everything that is not the image kernel); ``cpu1`` / ``cpu1rest`` = the
-smallest CPU time of a step / of its rest on one Numba thread (robust to other load on the machine).
+smallest CPU time of a step / of its rest on one Numba thread (robust to other load on the machine);
+``x`` = cpu1 / total, the speed-up the row got from the threads (below the probes' figures when other
+work shared a core during its frames).
 
 The rows' frames are interleaved (one step of each row in turn), so that a slow spell of the machine
 falls on every row alike and the ratios between rows hold even when the absolute figures move.
@@ -296,7 +298,8 @@ def run(args) -> None:
     print("APF-5 = annealed filter, Baseline dynamics, 5 layers; ms per frame; rest = step - lik; "
           "cpu1 (cpu1rest) = min CPU ms of a step (of its rest) on 1 thread")
     cols = ("total", "dynamics", "kinem", "lik", "beta", "resample", "rest", "cpu1", "cpu1rest")
-    print(f"{'method':50s} {'frames/s':>8s} " + " ".join(f"{c:>8s}" for c in cols) + f" {'ratio rest, cpu1rest':>12s}")
+    print(f"{'method':50s} {'frames/s':>8s} " + " ".join(f"{c:>8s}" for c in cols) + f" {'x':>5s}"
+          + f" {'ratio rest, cpu1rest':>12s}")
     ref = None
     made = []
     for i, (name, make, scorer_cls, obs, settings) in enumerate(rows):
@@ -311,5 +314,6 @@ def run(args) -> None:
         elif ref is not None and obs is obs_half and isinstance(filt, AnnealedPF):
             ratio = f"{ref['rest'] / r['rest']:5.1f}x {ref['cpu1rest'] / r['cpu1rest']:4.1f}x"
         print(f"{name:50s} {1e3 / r['total']:8.2f} " + " ".join(
-            "       –" if not np.isfinite(r[c]) else f"{r[c]:8.1f}" for c in cols) + f" {ratio:>12s}")
+            "       –" if not np.isfinite(r[c]) else f"{r[c]:8.1f}" for c in cols) + f" {r['cpu1'] / r['total']:5.2f}"
+              + f" {ratio:>12s}")
     print("ratio = rest (before) / rest and cpu1rest (before) / cpu1rest, same process and resolution")

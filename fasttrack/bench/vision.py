@@ -16,6 +16,8 @@ rows are timed in interleaved rounds, one call of each row in turn):
 * the cv2 reference in the same run (:func:`~fasttrack.vision.naive.likelihood_reference` with
   cv2.convexHull outlines and cv2.fillConvexPoly full-frame masks), timed on ``REF_PARTICLES``
   particles and scaled linearly to P (it is linear in P); ratio = reference / kernel;
+* x = 1-thread CPU / kernel median: the speed-up the row got from the threads (below the probes'
+  figures when other work shared a core during its rounds);
 * the same rows with the small-cone size rule (``small_cone_px`` = SMALL_CONE_PX, labelled
   "small-cone M=4 below 3 px"), and how much the rule changes the likelihood: max |Δ log p| over
   the cloud relative to its spread (max − min of log p), max |ΔE|, and the location of the
@@ -162,8 +164,8 @@ def run(args) -> None:
     print(f"{'FK + cones':<{LABEL}} {1e3 * med:9.2f} ms ({1e3 * mn:.2f})")
     cones = pose_cones(poses, body)
     Pr = min(REF_PARTICLES, P)
-    print(f"{'likelihood per frame':<{LABEL}} {'kernel ms':>9}  {'(min)':>7} {'1-thr CPU':>9} {'cv2 ref ms':>11} "
-          f"{'ratio':>7}")
+    print(f"{'likelihood per frame':<{LABEL}} {'kernel ms':>9}  {'(min)':>7} {'1-thr CPU':>9} {'x':>5} "
+          f"{'cv2 ref ms':>11} {'ratio':>7}")
     fast = replace(st, small_cone_px=SMALL_CONE_PX, small_cone_samples=SMALL_CONE_SAMPLES)
     rows = [(4, 0.5, st), (4, 0.5, fast), (4, 0.25, st), (4, 0.25, fast), (1, 0.5, st), (1, 0.25, st)]
     if not quick:
@@ -181,6 +183,6 @@ def run(args) -> None:
                                                      outlines="cv2"), max(1, repeats // 3))
         ref *= P / Pr
         label = _label(C, W, H, s)
-        print(f"{label:<{LABEL}} {1e3 * med:9.2f}  {1e3 * mn:7.2f} {1e3 * cpu1:9.2f} {1e3 * ref:11.1f} "
-              f"{ref / med:7.0f}x")
+        print(f"{label:<{LABEL}} {1e3 * med:9.2f}  {1e3 * mn:7.2f} {1e3 * cpu1:9.2f} {cpu1 / med:5.2f} "
+              f"{1e3 * ref:11.1f} {ref / med:7.0f}x")
     _rule_effect(body, pose, cams, cones, st, fast, 0.25)
