@@ -23,3 +23,22 @@ def test_probe_line_names_both_probes():
 def test_unknown_probe_kind_is_refused():
     with pytest.raises(KeyError):
         parallel_speedup(repeats=1, kind="memory")
+
+
+def test_machine_series_writes_its_samples(tmp_path, capsys):
+    import importlib.util
+    from pathlib import Path
+    spec = importlib.util.spec_from_file_location(
+        "machine_series", Path(__file__).resolve().parents[1] / "tools" / "machine_series.py")
+    tool = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(tool)
+    out = tmp_path / "s.csv"
+    assert tool.main(["--seconds", "0.01", "--repeats", "1", "--out", str(out)]) == 0
+    lines = out.read_text().splitlines()
+    assert lines[0] == "unix_time,latency_x,throughput_x,quarter_ms,half_ms" and len(lines) >= 2
+    values = [float(v) for v in lines[1].split(",")]
+    assert all(v > 0 for v in values)
+    assert "quarter resolution under 8 ms in" in capsys.readouterr().out
+    assert tool.main(["--seconds", "0"]) == 2
+    assert tool.main(["--out", str(tmp_path / "missing" / "s.csv")]) == 2
+    assert "its folder does not exist" in capsys.readouterr().err

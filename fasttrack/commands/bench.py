@@ -1,9 +1,10 @@
 """``fasttrack bench AREA``: print speed figures (medians over repeats, ratios to plain references).
 
 Areas are modules of :mod:`fasttrack.bench` with ``run(args)``. Benchmarks never
-assert on time; they print what they measured on this machine, with the parallel speed-up of a
-pure-compute probe before and after each area (:func:`fasttrack.bench.parallel_speedup`), so that
-a spell in which other work held a core shows beside the figures it slowed.
+assert on time; they print what they measured on this machine, with the parallel speed-ups of two
+pure-compute probes before and after each area (:func:`fasttrack.bench.parallel_speedup`: a
+latency-bound and a throughput-bound loop), so that a spell in which other work held or shared a
+core shows beside the figures it slowed.
 """
 from __future__ import annotations
 
