@@ -6,6 +6,18 @@ import time
 import numpy as np
 
 
+def timings(fn, repeats: int, clock=time.perf_counter) -> list[float]:
+    """Seconds of ``repeats`` (at least 1) calls of ``fn()`` by ``clock``, after one warm-up call
+    (compilation, caches)."""
+    fn()
+    ts = []
+    for _ in range(max(repeats, 1)):
+        t0 = clock()
+        fn()
+        ts.append(clock() - t0)
+    return ts
+
+
 def cpu_one_thread(fn, repeats: int) -> float:
     """Minimum process CPU seconds of ``fn()`` on one Numba thread, after a warm-up call (robust to
     other load on the machine)."""
@@ -13,26 +25,14 @@ def cpu_one_thread(fn, repeats: int) -> float:
     before = numba.get_num_threads()
     numba.set_num_threads(1)
     try:
-        fn()
-        ts = []
-        for _ in range(max(repeats, 1)):
-            t0 = time.process_time()
-            fn()
-            ts.append(time.process_time() - t0)
-        return float(np.min(ts))
+        return float(np.min(timings(fn, repeats, time.process_time)))
     finally:
         numba.set_num_threads(before)
 
 
 def median_seconds(fn, repeats: int) -> float:
     """Median wall time (s) of ``fn()`` over ``repeats`` calls, after one warm-up call (compilation, caches)."""
-    fn()
-    ts = []
-    for _ in range(repeats):
-        t0 = time.perf_counter()
-        fn()
-        ts.append(time.perf_counter() - t0)
-    return float(np.median(ts))
+    return float(np.median(timings(fn, repeats)))
 
 
 #: inner iterations of the probes' work items (about 3 ms per call of each on one core here)

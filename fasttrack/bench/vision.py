@@ -32,6 +32,7 @@ from dataclasses import replace
 import numba
 import numpy as np
 
+from . import timings
 from .._jit import set_threads
 from ..body import DOF_INDEX, body_from_lengths, pose_cones, rest_pose
 from ..vision.camera import look_at
@@ -52,14 +53,9 @@ SWEEPS = (("root_x", 8.0), ("root_z", 8.0), ("root_yaw", 0.02), ("l_shoulder_x",
           ("l_hip_y", 0.04))
 
 
-def _times(fn, repeats: int, clock=time.perf_counter) -> tuple[float, float]:
-    """(median, min) seconds of ``fn()`` over ``repeats`` calls after one warm-up call."""
-    fn()
-    ts = []
-    for _ in range(repeats):
-        t0 = clock()
-        fn()
-        ts.append(clock() - t0)
+def _times(fn, repeats: int) -> tuple[float, float]:
+    """(median, min) wall seconds of ``fn()`` over ``repeats`` calls after one warm-up call."""
+    ts = timings(fn, repeats)
     return float(np.median(ts)), float(np.min(ts))
 
 

@@ -17,7 +17,7 @@ from numba import prange
 from .._jit import pjit
 from ..body.kinematics import _as_poses, _pose_cones_valid, kinematic_tables, pose_cones_validity
 from ..vision.likelihood import (CHUNK, chunk_scratch, invalid_particle, kernel_inputs, parallel_chunks,
-                                 score_particle)
+                                 score_particle, weighted_terms)
 
 
 @pjit
@@ -70,12 +70,11 @@ def pose_likelihood(poses, body, obs, settings, valid_out: np.ndarray | None = N
     if e is None or e.shape != (P, C, 3) or e.dtype != np.float64 or not e.flags.c_contiguous:
         e = np.empty((P, C, 3))
     logp = np.empty(P)
-    w = settings.weights
     radii = np.ascontiguousarray(body.radii, dtype=np.float64)
     with parallel_chunks():
         pose_likelihood_kernel(x, *kinematic_tables(body), radii, kin.cams, kin.H, kin.W, kin.fbits, kin.f_count,
                                kin.cost, kin.cosp, kin.sinp, kin.cosq, kin.sinq, kin.small_px, kin.K, kin.weights,
-                               kin.inv_s2, bool(w[0] > 0 or w[1] > 0), bool(w[2] > 0), v, e, logp)
+                               kin.inv_s2, *weighted_terms(settings), v, e, logp)
     return logp, v, e
 
 

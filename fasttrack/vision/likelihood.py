@@ -43,7 +43,7 @@ from numba import prange
 from .._jit import njit, pjit
 from ..errors import InputError
 from .camera import Camera
-from .outline import (bridge_sides, check_cones, cone_pixel_radius, ellipse_table, long_sides, project_cone,
+from .outline import (bridge_sides, check_cones, cone_pixel_radius, ellipse_tables, long_sides, project_cone,
                       split_hull)
 from .project import DISTORTED, pack_cameras
 from .raster import count_bits, foreground_bits, union_bits
@@ -289,18 +289,19 @@ def kernel_inputs(obs: FrameObservation, settings: LikelihoodSettings) -> Kernel
     if not isinstance(obs, FrameObservation):
         raise InputError(f"likelihood: expected a FrameObservation, got {type(obs).__name__}")
     prep = obs.prepared(settings.d_max)
-    cosp, sinp = ellipse_table(settings.ellipse_samples)
-    cosq, sinq = ellipse_table(settings.small_cone_samples)
-    small_px = float(settings.small_cone_px)
-    if not small_px >= 0.0:
-        raise InputError(f"likelihood.small_cone_px: expected a pixel radius >= 0, got {settings.small_cone_px}")
-    if small_px > 0.0 and cosq.shape[0] > cosp.shape[0]:
-        raise InputError(f"likelihood.small_cone_samples ({settings.small_cone_samples}) must not exceed "
-                         f"ellipse_samples ({settings.ellipse_samples}); lower it or set small_cone_px: 0")
+    cosp, sinp, cosq, sinq, small_px = ellipse_tables(settings.ellipse_samples, settings.small_cone_px,
+                                                      settings.small_cone_samples, keypath="likelihood.")
     H, W = obs.shape[1:]
     return KernelInputs(prep.cams, int(H), int(W), prep.fbits.reshape(-1), prep.f_count, prep.cost_flat, cosp, sinp,
                         cosq, sinq, small_px, int(settings.edge_samples),
                         np.array(settings.weights, dtype=np.float64), 1.0 / float(settings.sigma) ** 2)
+
+
+def weighted_terms(settings: LikelihoodSettings) -> tuple[bool, bool]:
+    """(need_sil, need_edge) of the kernels: the silhouette pass is needed if E_sil or E_bi has a
+    weight, the chamfer pass if E_edge has one (a term with weight 0 is not computed)."""
+    w = settings.weights
+    return bool(w[0] > 0 or w[1] > 0), bool(w[2] > 0)
 
 
 class parallel_chunks:
@@ -341,8 +342,7 @@ def log_likelihood(cones, radii, valid, obs: FrameObservation, settings: Likelih
 
     Terms with weight 0 are not computed.
     """
-    w = settings.weights
-    logp, _ = _run(cones, radii, valid, obs, settings, need_sil=(w[0] > 0 or w[1] > 0), need_edge=w[2] > 0)
+    logp, _ = _run(cones, radii, valid, obs, settings, *weighted_terms(settings))
     return logp
 
 

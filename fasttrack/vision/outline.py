@@ -34,6 +34,7 @@ kernels' loops.
 * :func:`long_sides`, :func:`bridge_sides` — serial njit workers: the two longest bridges of a
   hull (of any hull; of a split_hull one, from its n_A).
 * :func:`outline_kernel` — parallel driver over particles for one camera.
+* :func:`ellipse_tables` — the checked sample tables of the size rule.
 * :func:`cone_outlines` — public: validates and returns an :class:`Outlines`.
 """
 from __future__ import annotations
@@ -60,6 +61,22 @@ def ellipse_table(M: int) -> tuple[np.ndarray, np.ndarray]:
     kappa = math.sqrt(2.0 * math.pi / (M * math.sin(2.0 * math.pi / M)))
     phi = 2.0 * np.pi * np.arange(M) / M
     return np.ascontiguousarray(kappa * np.cos(phi)), np.ascontiguousarray(kappa * np.sin(phi))
+
+
+def ellipse_tables(ellipse_samples: int, small_cone_px: float = 0.0, small_cone_samples: int = 4,
+                   keypath: str = "") -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, float]:
+    """Checked inputs of the size rule: (cos, sin) tables of ``ellipse_samples`` and of
+    ``small_cone_samples`` points (:func:`ellipse_table`) and small_cone_px as a float. One-line
+    errors name the setting under ``keypath`` (e.g. "likelihood.")."""
+    cosp, sinp = ellipse_table(ellipse_samples)
+    cosq, sinq = ellipse_table(small_cone_samples)
+    small_px = float(small_cone_px)
+    if not small_px >= 0.0:
+        raise InputError(f"{keypath}small_cone_px: expected a pixel radius >= 0, got {small_cone_px}")
+    if small_px > 0.0 and cosq.shape[0] > cosp.shape[0]:
+        raise InputError(f"{keypath}small_cone_samples ({small_cone_samples}) must not exceed ellipse_samples "
+                         f"({ellipse_samples}); lower it or set small_cone_px: 0")
+    return cosp, sinp, cosq, sinq, small_px
 
 
 @njit
@@ -604,13 +621,8 @@ def cone_outlines(cones, radii, camera: Camera, ellipse_samples: int = 8, small_
     ``small_cone_samples`` points per end ellipse instead of ``ellipse_samples`` (at most as many).
     """
     c, r = check_cones(cones, radii)
-    cosp, sinp = ellipse_table(ellipse_samples)
-    cosq, sinq = ellipse_table(small_cone_samples)
+    cosp, sinp, cosq, sinq, small_px = ellipse_tables(ellipse_samples, small_cone_px, small_cone_samples)
     M = cosp.shape[0]
-    if not small_cone_px >= 0.0:
-        raise InputError(f"small_cone_px: expected a pixel radius >= 0, got {small_cone_px}")
-    if small_cone_px > 0.0 and cosq.shape[0] > M:
-        raise InputError(f"small_cone_samples ({cosq.shape[0]}) must not exceed ellipse_samples ({M})")
     P, S = c.shape[:2]
     hulls = np.empty((P, S, 2 * M, 2))
     nverts = np.empty((P, S), dtype=np.int64)
@@ -618,7 +630,7 @@ def cone_outlines(cones, radii, camera: Camera, ellipse_samples: int = 8, small_
     sides = np.empty((P, S, 2, 4))
     nsides = np.empty((P, S), dtype=np.int64)
     samples = np.empty((P, S), dtype=np.int64)
-    outline_kernel(c, r, pack_camera(camera), cosp, sinp, cosq, sinq, float(small_cone_px), hulls, nverts, hidx,
+    outline_kernel(c, r, pack_camera(camera), cosp, sinp, cosq, sinq, small_px, hulls, nverts, hidx,
                    sides, nsides, samples)
     ends = np.where(hidx < 0, -1, hidx >= samples[:, :, None]).astype(np.int8)
     return Outlines(hulls=hulls, nverts=nverts, ends=ends, sides=sides.reshape(P, S, 2, 2, 2), nsides=nsides,
