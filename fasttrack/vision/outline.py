@@ -363,7 +363,9 @@ def project_cone(cones_p, s, radii, cam, cosp, sinp, px, py):
     then meaningless). The undistorted and distorted cameras have separate sample loops, each
     computing sample k of both ends, with no branch, no early exit and no floating-point
     reduction, so that LLVM vectorises them even for a small M (``error_model="numpy"``: 1/z_c
-    needs no zero-division check; a sample with z_c = 0 counts as behind). (Whole arrays and
+    needs no zero-division check; a sample with z_c = 0 counts as behind; one loop with the
+    distortion under a loop-invariant branch measured 1.65x slower on pinhole cameras: LLVM does not
+    unswitch it). (Whole arrays and
     indices are passed, not per-cone views: creating views in the innermost loop costs
     reference counting.)
     """
