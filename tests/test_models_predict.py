@@ -8,7 +8,8 @@ from fasttrack.errors import InputError
 from fasttrack.models import kernels as kn, naive
 from fasttrack.models.model import MotionModel
 from fasttrack.models.params import init_params
-from fasttrack.models.predict import _predict_kernel as predict_kernel, generate, predict, predict_keys
+from fasttrack.models.predict import (START_NOISE_COUNTER, _predict_kernel as predict_kernel, generate, predict,
+                                      predict_keys, start_noise)
 from fasttrack.models.settings import ModelSettings
 
 TWO = min(2, numba.config.NUMBA_NUM_THREADS)
@@ -163,9 +164,87 @@ def test_predict_kernel_does_not_depend_on_the_block_partition(precision):
     for nblk in (1, 3, P):
         x, comp = np.empty((P, 5), dt), np.empty(P, np.int64)
         predict_kernel(hist[:, :5].astype(dt), hA, hB, p.C, p.Dh.reshape(-1), W, Wt, kn.concat_weights(W), keys, 8,
-                       1.0, nblk, x, comp)
+                       1.0, False, nblk, x, comp)
         outs.append((x, comp))
     for x, comp in outs[1:]:
         assert np.array_equal(x, outs[0][0]) and np.array_equal(comp, outs[0][1])
     x, comp = predict_keys(p, hist, 8, 1.0, keys, precision)
     assert np.array_equal(x, outs[0][0].astype(np.float64)) and np.array_equal(comp, outs[0][1])
+
+
+# ----------------------------------------------------------------------------------------------
+# prediction as Taylor's genmix: start noise and the final mean-field pass
+# ----------------------------------------------------------------------------------------------
+
+@pytest.mark.parametrize("K,D,H,N", [(1, 9, 8, 1), (3, 10, 12, 2)])
+@pytest.mark.parametrize("final_mf", [False, True])
+@pytest.mark.parametrize("noise", [0.0, 0.01, 0.5])
+def test_genmix_options_match_reference(K, D, H, N, final_mf, noise):
+    """Start noise and the final mean-field pass: kernel == NumPy reference on the same numbers."""
+    p, rng = random_model(K, D, H, N, seed=21)
+    P, G = 29, 7
+    hist = rng.normal(size=(P, N * D))
+    keys = rng.integers(0, 2 ** 64, size=P, dtype=np.uint64)
+    uq, uh = kn.step_uniforms(keys, G, H)
+    x0 = hist[:, :D] + noise * start_noise(keys, D)
+    x_ref, k_ref = naive.predict(p, hist, G, 1.0, uq, uh, x0=x0, final_mean_field=final_mf)
+    x, k = predict_keys(p, hist, G, 1.0, keys, "float64", noise, final_mf)
+    assert np.array_equal(k, k_ref)
+    np.testing.assert_allclose(x, x_ref, rtol=1e-12, atol=1e-12)
+
+
+def test_final_mean_field_is_the_probability_mean_of_the_last_step():
+    """With G = 1 and K = 1 the final pass gives x = ĉ + W σ(Wᵀx₀ + d̂) exactly (no hidden sample)."""
+    p, rng = random_model(1, 8, 10, 1, seed=3)
+    hist = rng.normal(size=(5, 8))
+    keys = rng.integers(0, 2 ** 64, size=5, dtype=np.uint64)
+    x, _ = predict_keys(p, hist, 1, 1.0, keys, "float64", 0.0, True)
+    chat = p.C[0] + hist @ p.A[0]
+    dhat = p.Dh[0] + hist @ p.B[0]
+    expect = chat + expit(hist @ p.W[0] + dhat) @ p.W[0].T
+    np.testing.assert_allclose(x, expect, rtol=1e-12, atol=1e-12)
+    xs, _ = predict_keys(p, hist, 1, 1.0, keys, "float64", 0.0, False)
+    assert not np.allclose(xs, expect)                      # a sampled pass is not the mean
+
+
+def test_start_noise_is_standard_normal_and_keyed():
+    keys = np.arange(1, 20001, dtype=np.uint64) * np.uint64(7919)
+    e = start_noise(keys, 4)
+    assert e.shape == (20000, 4)
+    assert abs(e.mean()) < 0.02 and abs(e.std() - 1) < 0.02
+    assert abs(np.corrcoef(e[:, 0], e[:, 1])[0, 1]) < 0.03
+    np.testing.assert_array_equal(start_noise(keys[5:9], 4), e[5:9])      # a particle's noise is its key's
+    u1 = kn.uniforms_numpy(keys[:1], START_NOISE_COUNTER)
+    u2 = kn.uniforms_numpy(keys[:1], START_NOISE_COUNTER + 1)
+    assert np.isclose(e[0, 0], np.sqrt(-2 * np.log1p(-u1[0])) * np.cos(2 * np.pi * u2[0]))
+
+
+def test_start_noise_moves_the_start_by_its_std():
+    """G = 1, K = 1: the sample depends on the start only through the hidden input, so a zero-weight
+    model returns ĉ whatever the noise, and a start noise of s changes a strong model's samples."""
+    p, rng = random_model(1, 8, 10, 1, seed=5)
+    hist = rng.normal(size=(200, 8))
+    keys = rng.integers(0, 2 ** 64, size=200, dtype=np.uint64)
+    a, _ = predict_keys(p, hist, 3, 1.0, keys, "float64", 0.0, True)
+    b, _ = predict_keys(p, hist, 3, 1.0, keys, "float64", 1.0, True)
+    assert not np.allclose(a, b)
+    c, _ = predict_keys(p, hist, 3, 1.0, keys, "float64", 1e-12, True)
+    np.testing.assert_allclose(a, c, atol=1e-9)
+
+
+def test_model_settings_carry_the_genmix_options():
+    p, rng = random_model(2, 8, 9, 1, seed=8)
+    hist = rng.normal(size=(11, 8))
+    m = MotionModel(p, settings=ModelSettings(components=2, hidden=9, gibbs_steps=5, precision="float64",
+                                              start_noise=0.3, final_mean_field=True))
+    a = m.predict(hist, rng=np.random.default_rng(2))
+    keys = np.random.default_rng(2).integers(0, 2 ** 64, size=11, dtype=np.uint64)
+    b = predict_keys(p, hist, 5, 1.0, keys, "float64", 0.3, True)
+    np.testing.assert_array_equal(a[0], b[0])
+    np.testing.assert_array_equal(a[1], b[1])
+
+
+def test_predict_rejects_negative_start_noise():
+    p, rng = random_model(1, 3, 4, 1)
+    with pytest.raises(InputError, match="start noise"):
+        predict_keys(p, rng.normal(size=(2, 3)), 2, 1.0, np.ones(2, np.uint64), "float64", -0.1)

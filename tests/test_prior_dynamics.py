@@ -77,3 +77,36 @@ def test_short_history_uses_the_lower_order_model_until_grown():
     for _ in range(3):
         s = dyn.propagate(s, rng)
     assert calls == [("low", 40), ("low", 40), ("high", 120)]
+
+
+def test_fallback_share_moves_its_particles_by_the_baseline():
+    """share 0 draws nothing extra (identical to no fallback); share 1 is the Baseline exactly; in
+    between, the picked particles are x_t + ε_b and the others are the prior's samples."""
+    m = model(1, K=2)
+    sb = np.full(40, 0.05)
+    plain = PriorDynamics(m, np.full(40, 0.01), gibbs_steps=2)
+    zero = PriorDynamics(m, np.full(40, 0.01), gibbs_steps=2, fallback_share=0.0, fallback_std=sb)
+    s0 = plain.init(walk(3), 400, np.random.default_rng(0))
+    a = plain.propagate(s0, np.random.default_rng(5))
+    b = zero.propagate(s0, np.random.default_rng(5))
+    np.testing.assert_array_equal(a["poses"], b["poses"])
+    half = PriorDynamics(m, np.full(40, 0.01), gibbs_steps=2, fallback_share=0.3, fallback_std=sb)
+    c = half.propagate(s0, np.random.default_rng(5))
+    moved = ~np.all(c["poses"] == a["poses"], axis=1)
+    assert 0.2 < moved.mean() < 0.4                        # about the share
+    step = c["poses"][moved] - s0["poses"][moved]
+    assert np.all(np.abs(step) < 6 * sb)                    # a Baseline step around x_t, not the prior's
+    np.testing.assert_array_equal(c["component"][moved], s0["component"][moved])
+    np.testing.assert_array_equal(c["past"], a["past"])
+    one = PriorDynamics(m, np.full(40, 0.01), gibbs_steps=2, fallback_share=1.0, fallback_std=sb)
+    d = one.propagate(s0, np.random.default_rng(5))
+    assert np.all(np.abs(d["poses"] - s0["poses"]) < 6 * sb)
+
+
+def test_fallback_share_is_checked():
+    import pytest
+    m = model(1)
+    with pytest.raises(ValueError, match="fallback_share"):
+        PriorDynamics(m, np.zeros(40), fallback_share=1.5, fallback_std=np.ones(40))
+    with pytest.raises(ValueError, match="fallback_std"):
+        PriorDynamics(m, np.zeros(40), fallback_share=0.5)

@@ -126,20 +126,24 @@ def momentum_update(params: Params, velocity: Params, grads: Params, n: int, lr:
 # prediction
 # ----------------------------------------------------------------------------------------------
 
-def predict(params: Params, hist, G: int, tau: float, Uq, Uh):
-    """G alternations from x = h[:D] for every particle: (x (P,D), k (P,)); Uq (P,G), Uh (P,G,H)."""
+def predict(params: Params, hist, G: int, tau: float, Uq, Uh, x0=None, final_mean_field: bool = False):
+    """G alternations from x = x0 (default h[:D]) for every particle: (x (P,D), k (P,)); Uq (P,G),
+    Uh (P,G,H). ``final_mean_field``: the last step sets x = ĉ_k + W_k σ(a_k) (no hidden sample)."""
     P = hist.shape[0]
     D, K = params.D, params.K
     xs = np.empty((P, D))
     ks = np.empty(P, dtype=np.int64)
     for p in range(P):
         chat, dhat = _terms(params, hist[p])
-        x = hist[p, :D].copy()
+        x = (hist[p, :D] if x0 is None else x0[p]).copy()
         k = 0
         for g in range(G):
             if K > 1:
                 k = draw_component(_free_energies(params, x, chat, dhat), tau, Uq[p, g])
             prob = _sigmoid(x @ params.W[k] + dhat[k])
+            if final_mean_field and g == G - 1:
+                x = chat[k] + params.W[k] @ prob
+                continue
             z = (Uh[p, g] < prob).astype(np.float64)
             x = chat[k] + params.W[k] @ z
         xs[p], ks[p] = x, k

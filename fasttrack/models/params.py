@@ -97,17 +97,24 @@ class Params:
 
 
 def init_params(components: int, dim: int, hidden: int, order: int, rng: np.random.Generator,
-                scale: float = 0.01) -> Params:
-    """W, A, B ~ N(0, scale²) independently per component, C = 0, Dh = 0 (Taylor's code: scale 0.01).
+                scale: float = 0.01, bias_scale: float = 0.0) -> Params:
+    """W, A, B ~ N(0, scale²) independently per component; C, Dh ~ N(0, bias_scale²) (default 0: the
+    paper; Taylor's code: scale 0.01 and bias_scale 0.01). The bias draws come after W, A, B, so
+    bias_scale = 0 leaves the weights (and the generator's later numbers) exactly as before.
 
     The components differ only through their random weights; the learning temperature τ keeps the
     early, almost equal free energies from handing every case to one component (paper Appendix).
     """
     K, D, H, N = int(components), int(dim), int(hidden), int(order)
-    return Params(W=scale * rng.standard_normal((K, D, H)),
-                  A=scale * rng.standard_normal((K, N * D, D)),
-                  B=scale * rng.standard_normal((K, N * D, H)),
-                  C=np.zeros((K, D)), Dh=np.zeros((K, H)))
+    W = scale * rng.standard_normal((K, D, H))
+    A = scale * rng.standard_normal((K, N * D, D))
+    B = scale * rng.standard_normal((K, N * D, H))
+    if bias_scale > 0:
+        C = bias_scale * rng.standard_normal((K, D))
+        Dh = bias_scale * rng.standard_normal((K, H))
+    else:
+        C, Dh = np.zeros((K, D)), np.zeros((K, H))
+    return Params(W=W, A=A, B=B, C=C, Dh=Dh)
 
 
 # ----------------------------------------------------------------------------------------------

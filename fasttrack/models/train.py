@@ -445,7 +445,7 @@ def train(settings: ModelSettings, X, H, labels=None, rng: Optional[np.random.Ge
         rng = np.random.default_rng(s.seed)
 
     if state is None:
-        p0 = init_params(s.components, D, s.hidden, s.order, rng, s.init_scale)
+        p0 = init_params(s.components, D, s.hidden, s.order, rng, s.init_scale, s.bias_init_scale)
         state = TrainState(p0, p0.zeros_like(), 0, [], rng.bit_generator.state, 0.0)
     else:
         P = state.params

@@ -18,6 +18,13 @@ One step::
     z_{t+1}, q ~ G alternating Gibbs steps      (fasttrack.models predict kernel)
     x_{t+1} = decode(z_{t+1}·σ + μ | x_t) + ε,  ε ~ N(0, diag σ_d²)   (footnote 3)
 
+Fallback share (an option beyond the paper, off by default): with ``fallback_share`` s > 0 every
+particle is, independently with probability s, moved by the Baseline's diffusion instead of the
+prior, x_{t+1} = x_t + ε_b, ε_b ~ N(0, diag σ_b²) (its component is kept). The proposal is then the
+mixture (1 − s)·p_prior + s·p_baseline, so particles survive where the motion leaves every
+component of the prior (a broad fallback; docs/RESULTS.md measures it). The draws for it come after
+the prior's, so s = 0 draws nothing and leaves the prior's numbers as they were.
+
 Start-up: the tracker is initialised from the first ground-truth frames (paper
 §6 "Initialization": two frames give one velocity). While fewer than N past
 poses are known, the step uses the *lower-order* model given (grown with a
@@ -41,10 +48,18 @@ class PriorDynamics:
 
     ``model`` is a fasttrack.models MotionModel; ``lower`` an optional lower-order model used
     while the history is short; ``std`` the (40,) diffusion σ added to the decoded pose;
-    ``gibbs_steps`` G and ``tau`` the test-time temperature of the prediction kernel.
+    ``gibbs_steps`` G and ``tau`` the test-time temperature of the prediction kernel;
+    ``fallback_share`` s and ``fallback_std`` σ_b (40,) the Baseline share of the proposal.
     """
 
-    def __init__(self, model, std, gibbs_steps: int = 100, tau: float = 1.0, lower=None):
+    def __init__(self, model, std, gibbs_steps: int = 100, tau: float = 1.0, lower=None,
+                 fallback_share: float = 0.0, fallback_std=None):
+        if not 0.0 <= float(fallback_share) <= 1.0:
+            raise ValueError(f"fallback_share must lie in [0, 1], got {fallback_share}")
+        if fallback_share > 0 and fallback_std is None:
+            raise ValueError("fallback_share > 0 needs fallback_std (the Baseline's diffusion σ)")
+        self.fallback_share = float(fallback_share)
+        self.fallback_std = None if fallback_std is None else np.asarray(fallback_std, dtype=np.float64)
         self.model = model
         self.lower = lower
         self.order = int(model.order)
@@ -87,6 +102,11 @@ class PriorDynamics:
         new = gaussian_diffusion(new, self.std, rng)
         new_past = np.concatenate([poses[:, None, :], past[:, :-1, :]], axis=1)
         comp = np.asarray(comp, dtype=np.int64) if model is self.model else np.zeros(len(new), np.int64)
+        if self.fallback_share > 0:
+            pick = np.flatnonzero(rng.random(len(new)) < self.fallback_share)
+            if pick.size:
+                new[pick] = gaussian_diffusion(poses[pick], self.fallback_std, rng)
+                comp[pick] = np.asarray(state["component"], dtype=np.int64)[pick]
         return {"poses": new, "past": new_past, "known": known + 1, "component": comp}
 
     def diffuse(self, state: Mapping[str, np.ndarray], scale: float, rng) -> dict:
