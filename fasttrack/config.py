@@ -155,6 +155,12 @@ def _build(cls, data, file, keypath, base: Path):
         data = {}
     if not isinstance(data, dict):
         _fail(file, keypath, f"expected a mapping, got {data!r}")
+    # a section may name presets of defaults (ModelSettings.recipe): filled in before the checks,
+    # the keys given explicitly kept on the object (``given()``) for later merges
+    presets = getattr(cls, "apply_presets", None)
+    given = dict(data)
+    if presets is not None:
+        data = presets(data)
     hints = typing.get_type_hints(cls)
     fields = {f.name: f for f in dataclasses.fields(cls) if f.init}
     kwargs = {}
@@ -181,6 +187,8 @@ def _build(cls, data, file, keypath, base: Path):
         raise
     except (ValueError, TypeError) as e:  # __post_init__ cross-field checks
         _fail(file, keypath, str(e))
+    if presets is not None:
+        object.__setattr__(obj, "_given", given)
     return obj
 
 

@@ -11,10 +11,24 @@ def add_arguments(p):
     p.add_argument("file", help="YAML config")
 
 
+def resolved_models(cfg) -> str:
+    """Every model method's ModelSettings after its overrides and its ``recipe`` (YAML text)."""
+    import yaml
+    from ..config import to_dict
+    from ..tracking.runner import model_settings
+    out = {m.name: to_dict(model_settings(cfg, m)) for m in cfg.methods
+           if m.dynamics == "model" and m.model_file is None}
+    if not out:
+        return ""
+    return "# each model method's settings, resolved (recipe and overrides applied):\nresolved_models:\n" + \
+        "".join("  " + line + "\n" for line in yaml.safe_dump(out, sort_keys=False).splitlines())
+
+
 def main(args) -> int:
     cfg = load_config(args.file)
     if args.action == "show":
         print(dump_config(cfg), end="")
+        print(resolved_models(cfg), end="")
     else:
         print(f"{args.file}: ok ({cfg.name})")
     return 0

@@ -8,7 +8,8 @@ A config lists the methods to compare under ``methods:``::
       - {name: imcrbm2l, dynamics: model, model: {components: 2, labelled: true}}
 
 ``tau`` and ``gibbs_steps`` override the tracker's test-time temperature and Gibbs steps for
-this method's prior (e.g. an imCRBM tracked at its learning temperature). ``model`` holds overrides of the config's ``model:`` section for this method's
+this method's prior (e.g. an imCRBM tracked at its learning temperature); ``fallback`` its share of
+Baseline moves in the proposal (fasttrack.tracking.prior_dynamics). ``model`` holds overrides of the config's ``model:`` section for this method's
 prior; ``model_file`` points to an already trained ``model.h5`` instead.
 The same observations, particles and likelihood are used for every method.
 """
@@ -16,7 +17,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Literal, Optional
+from typing import Any, ClassVar, Literal, Optional
 
 
 @dataclass(frozen=True)
@@ -28,6 +29,10 @@ class MethodSpec:
     filter: Optional[Literal["sir", "annealed"]] = None   # None: tracker.filter
     tau: Optional[float] = None          # test-time component temperature; None: tracker.tau
     gibbs_steps: Optional[int] = None    # G; None: tracker.gibbs_steps
+    fallback: Optional[float] = None     # Baseline share of the prior's proposal; None: tracker.prior_fallback
+
+    #: later additions, left out of artefact stamps at their defaults (fasttrack.tracking.stamps)
+    STAMP_OMIT_AT_DEFAULT: ClassVar[tuple[str, ...]] = ("fallback",)
 
     def __post_init__(self):
         if not self.name.replace("_", "").replace("-", "").isalnum():
@@ -36,6 +41,8 @@ class MethodSpec:
             raise ValueError(f"method {self.name!r}: tau must be > 0, got {self.tau}")
         if self.gibbs_steps is not None and self.gibbs_steps < 1:
             raise ValueError(f"method {self.name!r}: gibbs_steps must be >= 1, got {self.gibbs_steps}")
+        if self.fallback is not None and not 0.0 <= self.fallback <= 1.0:
+            raise ValueError(f"method {self.name!r}: fallback must lie in [0, 1], got {self.fallback}")
         if self.dynamics == "baseline" and (self.model or self.model_file):
             raise ValueError(f"method {self.name!r}: a baseline method takes no model or model_file")
 

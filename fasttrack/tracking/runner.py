@@ -110,7 +110,9 @@ def job_stamp(cfg, job: Job) -> str:
     parts = [method, ms, cfg.data.train if ms is not None else None, tracker_stamp_part(cfg.tracker),
              cfg.likelihood, cfg.observe, take, cfg.seed, job.seed, job.cameras]
     if method.dynamics == "model" and method.model_file is not None:
-        parts.append({"precision": model_settings(cfg, method).precision})
+        mf = model_settings(cfg, method)
+        extra = {k: getattr(mf, k) for k in PREDICTION_ONLY if getattr(mf, k) != PREDICTION_ONLY[k]}
+        parts.append({"precision": mf.precision, **{k: v for k, v in extra.items() if k != "precision"}})
     return stamp(*parts)
 
 
@@ -158,13 +160,13 @@ def model_settings(cfg, method: MethodSpec):
     """The method's ModelSettings: the config's ``model:`` section with the method's overrides."""
     from ..config import _merge
     from ..models.settings import ModelSettings
-    data = _merge(to_dict(cfg.model), dict(method.model))
+    data = _merge(cfg.model.given(), dict(method.model))        # recipe resolved again after the merge
     return from_dict(ModelSettings, data, file=str(cfg.name), keypath=f"methods[{method.name}].model")
 
 
 #: model settings that change how a trained prior is used (prediction), not how it is trained: a
 #: prior's stamp holds them at these values (their former defaults, so priors trained before stay current)
-PREDICTION_ONLY = {"precision": "float64"}
+PREDICTION_ONLY = {"precision": "float64", "start_noise": 0.0, "final_mean_field": False}
 
 
 def training_stamp(cfg, ms) -> str:
@@ -418,16 +420,20 @@ def make_dynamics(cfg, method: MethodSpec, models: tuple):
     from ..models.io import load_model
     from .prior_dynamics import PriorDynamics
     path, lower = models
-    # how to predict (model.precision) is the config's, whatever the stored prior was trained with
-    precision = model_settings(cfg, method).precision
+    # how to predict (PREDICTION_ONLY: precision, start noise, final pass) is the config's, whatever
+    # the stored prior was trained with
+    ms = model_settings(cfg, method)
+    how = {k: getattr(ms, k) for k in PREDICTION_ONLY}
     model = load_model(path)
-    model.settings = dataclasses.replace(model.settings, precision=precision)
+    model.settings = dataclasses.replace(model.settings, **how)
     low = load_model(lower) if lower is not None else None
     if low is not None:
-        low.settings = dataclasses.replace(low.settings, precision=precision)
+        low.settings = dataclasses.replace(low.settings, **how)
     G = method.gibbs_steps if method.gibbs_steps is not None else cfg.tracker.gibbs_steps
     tau = method.tau if method.tau is not None else cfg.tracker.tau
-    return PriorDynamics(model, cfg.tracker.prior_diffusion.std(), G, tau, low)
+    share = method.fallback if method.fallback is not None else cfg.tracker.prior_fallback
+    return PriorDynamics(model, cfg.tracker.prior_diffusion.std(), G, tau, low,
+                         fallback_share=share, fallback_std=cfg.tracker.diffusion.std())
 
 
 class Timer:

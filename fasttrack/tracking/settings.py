@@ -118,6 +118,9 @@ class TrackerSettings:
     prior_diffusion: PriorDiffusionSettings = field(default_factory=PriorDiffusionSettings)
     gibbs_steps: int = bounded(100, ge=1)
     tau: float = bounded(1.0, gt=0)
+    #: share of a learned prior's particles moved by the Baseline diffusion instead (an option beyond
+    #: the paper, 0 = off; fasttrack.tracking.prior_dynamics, docs/RESULTS.md)
+    prior_fallback: float = bounded(0.0, ge=0, le=1)
     annealing: AnnealingSettings = field(default_factory=AnnealingSettings)
     #: names of the config's methods to run, in order; empty: all of them
     methods: tuple[str, ...] = ()
@@ -138,7 +141,7 @@ class TrackerSettings:
     body_height: float = bounded(1750.0, gt=0)
 
     #: later additions, left out of artefact stamps at their defaults (fasttrack.tracking.stamps)
-    STAMP_OMIT_AT_DEFAULT: ClassVar[tuple[str, ...]] = ("init", "body_height")
+    STAMP_OMIT_AT_DEFAULT: ClassVar[tuple[str, ...]] = ("init", "body_height", "prior_fallback")
 
     def __post_init__(self):
         for key in ("methods", "cameras"):
