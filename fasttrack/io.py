@@ -39,10 +39,21 @@ def write_text(path, text: str) -> None:
         Path(tmp).write_text(text)
 
 
+def to_float(text: str) -> float:
+    """``float(text)`` for a plain ASCII numeral (the text readers' number rule).
+
+    Python's ``float`` also takes ``1_5`` (= 15) and non-ASCII digits; in a mocap or calibration
+    file those are damage, not numbers, so they raise ValueError here.
+    """
+    if "_" in text or not text.isascii():
+        raise ValueError(f"not a plain number: {text!r}")
+    return float(text)
+
+
 def is_number(text: str) -> bool:
-    """True if ``float(text)`` parses (the text readers' test for a numeric token)."""
+    """True if :func:`to_float` parses ``text`` (the text readers' test for a numeric token)."""
     try:
-        float(text)
+        to_float(text)
         return True
     except ValueError:
         return False

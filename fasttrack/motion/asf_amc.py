@@ -5,7 +5,15 @@ ASF: ``:units`` (``length L`` — lengths are in inches / L, the CMU convention,
 ``position``, ``orientation``), ``:bonedata`` (``begin … end`` blocks with ``name``, ``direction``,
 ``length``, ``axis a1 a2 a3 ORDER``, ``dof rx ry rz`` in any order, ``limits``), ``:hierarchy``.
 AMC: ``:FULLY-SPECIFIED``, ``:DEGREES`` / ``:RADIANS``, then per frame its number and one line
-``bone v1 v2 …`` per bone with dof values in the bone's dof order (bones without a line keep zeros).
+``bone v1 v2 …`` per bone with dof values in the bone's dof order.
+
+Completeness (an AMC states no frame count, so these are what tells a whole file from a cut one):
+every frame gives every bone of the ASF that has dof (bones without dof may be left out), each with
+as many values as it has dof; frame numbers count up by one; the file ends with a line end (a file
+cut mid-line does not); values are finite and within the physical range of
+:data:`fasttrack.motion.bvh.MAX_ABS_ANGLE_DEG` (rotations) and
+:data:`fasttrack.motion.bvh.MAX_ABS_POSITION_MM` (root translation, bone lengths). A file cut
+exactly at a frame boundary cannot be told from a shorter take; it reads as that take.
 
 Acclaim semantics → the BVH-style clip of :mod:`fasttrack.motion.skeleton`
 -------------------------------------------------------------------------
@@ -32,12 +40,16 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import InputError
-from .bvh import _infer_axes
+from ..io import to_float
+from .bvh import MAX_ABS_ANGLE_DEG, MAX_ABS_POSITION_MM, _infer_axes
 from .families import detect_family
 from .skeleton import MM_PER_INCH, Clip, Skeleton, axes_matrix, euler_to_matrix
 
 #: frame rate assumed for an AMC file whose header does not state one (the CMU capture rate)
 DEFAULT_AMC_FPS = 120.0
+
+#: the header keywords of an AMC file
+AMC_KEYWORDS = (":FULLY-SPECIFIED", ":DEGREES", ":RADIANS")
 
 _FPS_RE = re.compile(r"(\d+(?:\.\d+)?)\s*(?:frames\s+per\s+second|fps|hz)\b", re.IGNORECASE)
 
@@ -73,7 +85,7 @@ def _floats(name, line, toks, n, what):
     if len(toks) < n:
         _err(name, line, f"expected {n} numbers for {what}, got {len(toks)}")
     try:
-        v = np.array([float(t) for t in toks[:n]])
+        v = np.array([to_float(t) for t in toks[:n]])
     except ValueError:
         _err(name, line, f"expected {n} numbers for {what}, got {' '.join(toks[:n])!r}")
     if not np.all(np.isfinite(v)):
@@ -103,6 +115,7 @@ def read_asf(path, units_mm: float | None = None, up: str | None = None, forward
     section = None
     cur: _Bone | None = None
     in_limits = False
+    hierarchy_end = False
     seen = set()
     for ln, raw in enumerate(lines, start=1):
         line = raw.split("#", 1)[0].strip()
@@ -187,8 +200,13 @@ def read_asf(path, units_mm: float | None = None, up: str | None = None, forward
             else:
                 _err(name, ln, f"unknown bone field {toks[0]!r}")
         elif section == ":hierarchy":
-            if key in ("begin", "end"):
+            if key == "begin":
                 continue
+            if key == "end":
+                hierarchy_end = True
+                continue
+            if hierarchy_end:
+                _err(name, ln, f"hierarchy line {toks[0]!r} after the hierarchy's 'end'")
             hierarchy.append((ln, toks))
         elif section == ":documentation" or section is None:
             continue
@@ -199,6 +217,8 @@ def read_asf(path, units_mm: float | None = None, up: str | None = None, forward
     for sec in (":bonedata", ":hierarchy"):
         if sec not in seen:
             raise InputError(f"{name}: no {sec} section (not an ASF skeleton?)")
+    if not hierarchy_end:
+        _err(name, len(lines), "the :hierarchy has no 'end' (file truncated?); end it with a line 'end'")
     by_name = {}
     for b in bones:
         if b.name in by_name or b.name == "root":
@@ -256,6 +276,13 @@ def read_asf(path, units_mm: float | None = None, up: str | None = None, forward
     f_ax, u_ax = _infer_axes(list(names), list(parents), offsets, vec, family)
     S = axes_matrix(forward or f_ax, up or u_ax)
     mm = MM_PER_INCH / length_unit if units_mm is None else float(units_mm)
+    for b in bones:
+        if abs(b.length) * mm > MAX_ABS_POSITION_MM:
+            _err(name, b.line, f"bone {b.name!r}: length {b.length:g} ({abs(b.length) * mm:.3g} mm) is beyond "
+                               f"the physical range of {MAX_ABS_POSITION_MM:g} mm; fix the length or the :units")
+    if np.abs(root_pos).max() * mm > MAX_ABS_POSITION_MM:
+        raise InputError(f"{name}: :root position {' '.join(f'{v:g}' for v in root_pos)} is beyond the physical "
+                         f"range of {MAX_ABS_POSITION_MM:g} mm; fix the position or the :units")
     skel = Skeleton(names=names, parents=parents, offsets=(offsets @ S.T) * mm, end_sites=(vec @ S.T) * mm,
                     family=family)
     return AsfSkeleton(skeleton=skel, path=str(path), dof=dof, conj=S @ C @ S.T, angle_scale=scale,
@@ -276,19 +303,59 @@ def find_asf(amc_path) -> Path:
     raise InputError(f"{amc_path}: no ASF skeleton found next to it (pass --skeleton FILE.asf)")
 
 
+def _check_amc_complete(name, lines, raw_text, frames, starts, asf: AsfSkeleton) -> None:
+    """Refuse an AMC without frames, one cut mid-line, or a frame that lacks a bone with dof."""
+    if not frames:
+        raise InputError(f"{name}: line {len(lines)}: no frames (file truncated or not an AMC?)")
+    tail = raw_text.rstrip(" \t")
+    if tail and tail[-1] not in "\r\n":
+        _err(name, len(lines), "the last line has no line end (file cut mid-line?); if the file is whole, "
+                               "end it with a newline")
+    needed = [b for b in asf.skeleton.names if asf.dof.get(b, ())]
+    for (num, ln), fr in zip(starts, frames):
+        missing = [b for b in needed if b not in fr]
+        if missing:
+            more = f" and {len(missing) - 3} more" if len(missing) > 3 else ""
+            _err(name, ln, f"frame {num} has no line for bone(s) {', '.join(map(repr, missing[:3]))}{more} "
+                           f"(every frame must give every bone of {Path(asf.path).name} that has dof; file "
+                           f"truncated or a line deleted?)")
+
+
+def _check_amc_range(name, bone, d, vals, line_of, asf: AsfSkeleton, degrees: bool) -> None:
+    """Refuse rotations beyond ±MAX_ABS_ANGLE_DEG and root translations beyond ±MAX_ABS_POSITION_MM.
+
+    ``vals`` (F, len(d)) are the bone's values in file units; ``line_of[f][bone]`` its line in frame f.
+    """
+    max_angle = MAX_ABS_ANGLE_DEG if degrees else float(np.radians(MAX_ABS_ANGLE_DEG))
+    for i, t in enumerate(d):
+        lim = max_angle if t.startswith("r") else MAX_ABS_POSITION_MM / asf.units_mm
+        bad = np.flatnonzero(np.abs(vals[:, i]) > lim)
+        if bad.size:
+            f = int(bad[0])
+            v = vals[f, i]
+            what = (f"{v:g} {'degrees' if degrees else 'radians'} is beyond the physical range of "
+                    f"±{max_angle:g}" if t.startswith("r") else
+                    f"{v:g} ({abs(v) * asf.units_mm:.3g} mm) is beyond the physical range of "
+                    f"±{MAX_ABS_POSITION_MM:g} mm")
+            _err(name, line_of[f][bone], f"bone {bone!r}: {t} = {what}; fix the value")
+
+
 def read_amc(path, asf: AsfSkeleton, fps: float | None = None) -> Clip:
     """Parse an AMC motion file against ``asf`` into a Z-up, millimetre clip (T-pose kept)."""
     path = Path(path)
     name = path.name
     if not path.is_file():
         raise InputError(f"{path}: no such AMC file (check the path)")
-    lines = path.read_text(errors="replace").splitlines()
+    raw_text = path.read_text(errors="replace")
+    lines = raw_text.splitlines()
     sk = asf.skeleton
     index = {n: i for i, n in enumerate(sk.names)}
     degrees = True
     header_fps = None
     frames: list[dict] = []
-    cur = None
+    starts: list[tuple[int, int]] = []          # (frame number, its line) of every frame
+    line_of: list[dict] = []                    # per frame: bone → its line
+    cur = cur_lines = None
     expected = 1
     for ln, raw in enumerate(lines, start=1):
         s = raw.strip()
@@ -302,19 +369,28 @@ def read_amc(path, asf: AsfSkeleton, fps: float | None = None) -> Clip:
             continue
         if s.startswith(":"):
             k = s.split()[0].upper()
+            if frames:
+                _err(name, ln, f"header keyword {k!r} after the first frame; move it before frame "
+                               f"{starts[0][0]}")
+            if k not in AMC_KEYWORDS:
+                _err(name, ln, f"unknown AMC keyword {k!r} (expected {', '.join(AMC_KEYWORDS)})")
             if k == ":RADIANS":
                 degrees = False
             elif k == ":DEGREES":
                 degrees = True
             continue
         toks = s.split()
-        if len(toks) == 1 and toks[0].isdigit():
+        if len(toks) == 1 and toks[0].isascii() and toks[0].isdigit():
             num = int(toks[0])
             if frames and num != expected:
-                _err(name, ln, f"frame number {num} out of sequence (expected {expected})")
+                _err(name, ln, f"frame number {num} out of sequence (expected {expected}; frame "
+                               f"{expected - 1} at line {starts[-1][1]}); number the frames consecutively")
             expected = num + 1
             cur = {}
+            cur_lines = {}
             frames.append(cur)
+            line_of.append(cur_lines)
+            starts.append((num, ln))
             continue
         if cur is None:
             _err(name, ln, f"expected a frame number before {toks[0]!r}")
@@ -325,7 +401,7 @@ def read_amc(path, asf: AsfSkeleton, fps: float | None = None) -> Clip:
         if len(toks) - 1 != len(d):
             _err(name, ln, f"bone {bone!r}: expected {len(d)} values ({' '.join(d) or 'no dof'}), got {len(toks) - 1}")
         try:
-            vals = np.array([float(t) for t in toks[1:]])
+            vals = np.array([to_float(t) for t in toks[1:]])
         except ValueError:
             _err(name, ln, f"bone {bone!r}: expected numbers, got {' '.join(toks[1:])!r}")
         if not np.all(np.isfinite(vals)):
@@ -333,7 +409,9 @@ def read_amc(path, asf: AsfSkeleton, fps: float | None = None) -> Clip:
         if bone in cur:
             _err(name, ln, f"bone {bone!r} given twice in frame {expected - 1}")
         cur[bone] = vals
+        cur_lines[bone] = ln
     F = len(frames)
+    _check_amc_complete(name, lines, raw_text, frames, starts, asf)
     J = sk.n_joints
     ascale = np.pi / 180.0 if degrees else 1.0
     R = np.empty((F, J, 3, 3))
@@ -341,6 +419,7 @@ def read_amc(path, asf: AsfSkeleton, fps: float | None = None) -> Clip:
     for j, bone in enumerate(sk.names):
         d = asf.dof.get(bone, ())
         vals = np.array([fr.get(bone, np.zeros(len(d))) for fr in frames]).reshape(F, len(d))
+        _check_amc_range(name, bone, d, vals, line_of, asf, degrees)
         rot = [(i, t[1]) for i, t in enumerate(d) if t.startswith("r")]
         if rot:
             # dof listed in application order: M = R_last · … · R_first

@@ -15,6 +15,11 @@ the rest stature: of mm, cm, m, inch and the CMU unit (1/0.45 inch, the cgspeed 
 conversion), the one giving a stature closest to 1.7 m (log scale); ``units_mm`` overrides it.
 The rate ``1 / Frame Time`` is snapped to the nearest integer when within 1e-4 of it.
 
+Completeness and range: the row count must equal ``Frames:``, every row must hold one value per
+channel, and every value must be a plain finite number within the physical range: rotations within
+±:data:`MAX_ABS_ANGLE_DEG` degrees, positions and offsets within ±:data:`MAX_ABS_POSITION_MM` mm
+(after the unit is known), so a damaged value such as 1e308 is refused, not tracked.
+
 Errors name the file and line: ``02_01.bvh: line 57: expected 'OFFSET', got 'OFSET'``.
 """
 from __future__ import annotations
@@ -24,7 +29,7 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import InputError
-from ..io import atomic_path, is_number
+from ..io import atomic_path, is_number, to_float
 from .families import detect_family, resolve_points
 from .skeleton import (CMU_UNIT_MM, MM_PER_INCH, Clip, Skeleton, axes_indices, axes_matrix, dominant_axis,
                        euler_to_matrix, matrix_to_euler)
@@ -33,6 +38,11 @@ from .skeleton import (CMU_UNIT_MM, MM_PER_INCH, Clip, Skeleton, axes_indices, a
 UNIT_CANDIDATES = {"mm": 1.0, "cm": 10.0, "m": 1000.0, "inch": MM_PER_INCH, "cmu": CMU_UNIT_MM}
 #: the stature the unit inference aims at (mm)
 TYPICAL_STATURE_MM = 1700.0
+
+#: the physical range of a mocap rotation value: 100 turns (CMU files stay within ±330 degrees)
+MAX_ABS_ANGLE_DEG = 36000.0
+#: the physical range of a mocap position or length: 1 km (a capture volume is a few metres)
+MAX_ABS_POSITION_MM = 1.0e6
 
 #: relative tolerance for snapping 1 / Frame Time onto an integer rate (BVH stores ~7 digits)
 FPS_SNAP = 1e-4
@@ -77,7 +87,7 @@ class _Tokens:
     def number(self, what: str) -> float:
         tok, ln = self.next(what)
         try:
-            v = float(tok)
+            v = to_float(tok)
         except ValueError:
             self.error(f"expected a number ({what}), got {tok!r}", ln)
         if not np.isfinite(v):
@@ -247,7 +257,9 @@ def read_bvh(path, units_mm: float | None = None, up: str | None = None, forward
     data = None
     if len(rows) == n_frames:
         try:
-            data = np.array(" ".join(r for _, r in rows).split(), dtype=np.float64)
+            joined = " ".join(r for _, r in rows)
+            # '_' and non-ASCII digits are damage that float() would still read (see fasttrack.io.to_float)
+            data = None if ("_" in joined or not joined.isascii()) else np.array(joined.split(), dtype=np.float64)
         except ValueError:
             data = None
         if data is not None and data.size != n_frames * n_ch:
@@ -261,7 +273,7 @@ def read_bvh(path, units_mm: float | None = None, up: str | None = None, forward
             if len(toks) != n_ch:
                 raise InputError(f"{name}: line {i + 1}: expected {n_ch} channel values, got {len(toks)}")
             try:
-                [float(t) for t in toks]
+                [to_float(t) for t in toks]
             except ValueError:
                 bad = next(t for t in toks if not is_number(t))
                 raise InputError(f"{name}: line {i + 1}: expected a number, got {bad!r}") from None
@@ -271,6 +283,7 @@ def read_bvh(path, units_mm: float | None = None, up: str | None = None, forward
     if not np.all(np.isfinite(data)):
         f = int(np.flatnonzero(~np.all(np.isfinite(data), axis=1))[0])
         raise InputError(f"{name}: line {rows[f][0] + 1}: frame {f} holds a NaN or infinite value")
+    _check_rotation_range(name, data, channels, rows)
 
     # --- channels → local rotations and root translation (file axes and units)
     J = len(names)
@@ -308,11 +321,44 @@ def read_bvh(path, units_mm: float | None = None, up: str | None = None, forward
     if units_mm is None:
         units_mm = infer_units_mm(_stature(names, parents, offsets, ends, S[2]))
     units_mm = float(units_mm)
+    _check_position_range(name, data, channels, rows, offsets, ends, units_mm, chan_lines, names)
     R = S @ R @ S.T
     skel = Skeleton(names=tuple(names), parents=np.array(parents, dtype=np.int64),
                     offsets=(offsets @ S.T) * units_mm, end_sites=(ends @ S.T) * units_mm, family=family)
     return Clip(skeleton=skel, fps=snap_fps(1.0 / dt), rotations=R, root_translation=(root_t @ S.T) * units_mm,
                 source=str(path))
+
+
+def _check_rotation_range(name, data, channels, rows) -> None:
+    """Refuse a rotation value beyond ±MAX_ABS_ANGLE_DEG degrees (names its row and channel)."""
+    flat = [c for ch in channels for c in ch]
+    rot = np.array([c in _ROT for c in flat], dtype=bool)
+    if not rot.any() or data.size == 0:
+        return
+    bad = np.abs(data[:, rot]) > MAX_ABS_ANGLE_DEG
+    if bad.any():
+        f, i = (int(v[0]) for v in np.nonzero(bad))
+        raise InputError(f"{name}: line {rows[f][0] + 1}: frame {f}: rotation value {data[f, rot][i]:g} is beyond "
+                         f"the physical range of ±{MAX_ABS_ANGLE_DEG:g} degrees; fix the value")
+
+
+def _check_position_range(name, data, channels, rows, offsets, ends, units_mm, chan_lines, names) -> None:
+    """Refuse offsets and position values beyond ±MAX_ABS_POSITION_MM once the unit is known."""
+    lim = MAX_ABS_POSITION_MM / units_mm
+    for j in range(len(offsets)):
+        if np.abs(offsets[j]).max() > lim or np.abs(ends[j]).max() > lim:
+            raise InputError(f"{name}: line {chan_lines[j]}: an OFFSET of joint {names[j]!r} is beyond the physical range of "
+                             f"±{MAX_ABS_POSITION_MM:g} mm; fix the value")
+    flat = [c for ch in channels for c in ch]
+    pos = np.array([c in _POS for c in flat], dtype=bool)
+    if not pos.any() or data.size == 0:
+        return
+    bad = np.abs(data[:, pos]) > lim
+    if bad.any():
+        f, i = (int(v[0]) for v in np.nonzero(bad))
+        raise InputError(f"{name}: line {rows[f][0] + 1}: frame {f}: position value {data[f, pos][i]:g} "
+                         f"({abs(data[f, pos][i]) * units_mm:.3g} mm) is beyond the physical range of "
+                         f"±{MAX_ABS_POSITION_MM:g} mm; fix the value")
 
 
 def snap_fps(fps: float) -> float:
