@@ -9,7 +9,10 @@ general mechanism driven by the dataclass fields:
 * values are checked against the field's type (``int``, ``float``, ``bool``,
   ``str``, ``Path``, ``Optional[T]``, ``tuple[T, ...]``, ``list[T]``,
   ``Literal[...]`` and nested dataclasses);
-* ``field(metadata={"ge": 0, "le": 1})`` bounds are checked;
+* ``field(metadata={"ge": 0, "le": 1})`` bounds are checked, and the bounds of
+  :data:`EXTRA_BOUNDS` on fields of other sections;
+* every number must be finite (``.inf`` and ``.nan`` are refused);
+* a key given twice in one mapping is an error naming both lines (YAML itself keeps the last);
 * ``Path`` values resolve relative to the config file's folder.
 
 Every error is a :class:`~fasttrack.errors.InputError` whose one-line message
@@ -20,6 +23,7 @@ from __future__ import annotations
 
 import dataclasses
 import difflib
+import math
 import os
 import types
 import typing
@@ -38,6 +42,13 @@ def bounded(default, ge=None, le=None, gt=None, lt=None, doc: str = ""):
     if isinstance(default, (list, dict)):
         return field(default_factory=lambda: type(default)(default), metadata=meta)
     return field(default=default, metadata=meta)
+
+
+#: bounds checked on load for fields whose section class is owned elsewhere: (class, field) → bounds
+#: (image sides of at least 16 px: a smaller image holds no person to track; at most 16384 px)
+EXTRA_BOUNDS = {
+    ("StudioSettings", "image_size"): {"ge": 16, "le": 16384},
+}
 
 
 # ----------------------------------------------------------------------------------------------
@@ -128,6 +139,8 @@ def _convert(value, tp, file, keypath, base: Path):
                 except ValueError:
                     pass
             _fail(file, keypath, f"expected a number, got {value!r}")
+        if not math.isfinite(float(value)):
+            _fail(file, keypath, f"expected a finite number, got {value!r}")
         return float(value)
     if tp is str:
         if not isinstance(value, str):
@@ -172,10 +185,11 @@ def _build(cls, data, file, keypath, base: Path):
             _fail(file, kp, f"unknown key{hint}")
         f = fields[key]
         v = _convert(value, hints[key], file, kp, base)
-        _check_bounds(v, f.metadata, file, kp)
+        meta = {**f.metadata, **EXTRA_BOUNDS.get((cls.__name__, key), {})}
+        _check_bounds(v, meta, file, kp)
         if isinstance(v, (tuple, list)):
             for i, item in enumerate(v):
-                _check_bounds(item, f.metadata, file, f"{kp}[{i}]")
+                _check_bounds(item, meta, file, f"{kp}[{i}]")
         kwargs[key] = v
     for name, f in fields.items():
         if name not in kwargs and f.default is dataclasses.MISSING and f.default_factory is dataclasses.MISSING:
@@ -210,18 +224,71 @@ def to_dict(obj) -> Any:
     return obj
 
 
-def read_yaml(path) -> dict:
-    """Read a YAML mapping, turning a missing file or a syntax error into a one-line error."""
-    path = Path(path)
-    if not path.is_file():
-        raise InputError(f"{path}: no such config file (check the path)")
+class _DuplicateKey(yaml.YAMLError):
+    """A key given twice in one YAML mapping (``first`` and ``second`` are 1-based lines)."""
+
+    def __init__(self, key, first: int, second: int):
+        super().__init__(f"duplicate key {key!r}")
+        self.key, self.first, self.second = key, first, second
+
+
+class _StrictLoader(yaml.SafeLoader):
+    """SafeLoader that refuses a key given twice in one mapping (YAML would keep the last)."""
+
+    def construct_mapping(self, node, deep=False):
+        seen = {}
+        for key_node, _ in node.value:
+            if not isinstance(key_node, yaml.ScalarNode):
+                continue
+            key = self.construct_object(key_node, deep=True)
+            try:
+                first = seen.get(key)
+            except TypeError:
+                continue
+            if first is not None:
+                raise _DuplicateKey(key, first, key_node.start_mark.line + 1)
+            seen[key] = key_node.start_mark.line + 1
+        return super().construct_mapping(node, deep=deep)
+
+
+def parse_yaml(text: str, where) -> Any:
+    """YAML text → Python data with the strict rules (duplicate keys refused); one-line InputError."""
     try:
-        data = yaml.safe_load(path.read_text())
+        return yaml.load(text, Loader=_StrictLoader)
+    except _DuplicateKey as e:
+        raise InputError(f"{where}: line {e.second}: key {e.key!r} given twice (first at line {e.first}); "
+                         f"keep one of them")
     except yaml.YAMLError as e:
         mark = getattr(e, "problem_mark", None)
-        where = f"line {mark.line + 1}, column {mark.column + 1}" if mark else "syntax"
+        where_ = f"line {mark.line + 1}, column {mark.column + 1}" if mark else "syntax"
         problem = getattr(e, "problem", None) or str(e).splitlines()[0]
-        raise InputError(f"{path}: {where}: invalid YAML ({problem})")
+        raise InputError(f"{where}: {where_}: invalid YAML ({problem})")
+
+
+def read_text_file(path, what: str = "config") -> str:
+    """The UTF-8 text of ``path``; a missing, unreadable or binary file is a one-line InputError."""
+    path = Path(path)
+    if not path.is_file():
+        raise InputError(f"{path}: no such {what} file (check the path)")
+    try:
+        raw = path.read_bytes()
+    except OSError as e:
+        raise InputError(f"{path}: cannot read the {what} file ({e.strerror})") from None
+    try:
+        text = raw.decode("utf-8")
+    except UnicodeDecodeError as e:
+        raise InputError(f"{path}: byte {e.start}: not a UTF-8 text file (a binary file?); give a YAML "
+                         f"{what}") from None
+    if "\x00" in text:
+        raise InputError(f"{path}: byte {raw.index(0)}: NUL character (a binary file?); give a YAML {what}")
+    return text
+
+
+def read_yaml(path) -> dict:
+    """Read a YAML mapping, turning a missing or binary file, a syntax error or a duplicate key into
+    a one-line error."""
+    path = Path(path)
+    data = parse_yaml(read_text_file(path, "config"), path)
     if data is None:
         data = {}
     if not isinstance(data, dict):
@@ -249,7 +316,7 @@ def make_config_class():
     from .tracking.methods import DEFAULT_METHODS, MethodSpec
     fields_ = [("name", str, field(default="run")),
                ("output", Optional[Path], field(default=None)),
-               ("seed", int, field(default=0)),
+               ("seed", int, field(default=0, metadata={"ge": 0})),
                ("threads", int, field(default=0, metadata={"ge": 0}))]
     fields_ += [(name, cls, field(default_factory=cls)) for name, cls in secs.items()]
     fields_ += [("methods", tuple[MethodSpec, ...], field(default=DEFAULT_METHODS))]
