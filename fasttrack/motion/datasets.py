@@ -16,7 +16,13 @@ Activity labels are per frame, stored run-length encoded in ``Sequence.segments`
 * :func:`load_sequences` — retarget takes (``fasttrack.motion.retarget.load_take``; memoised per
   process on (path, fps, skeleton), optionally cached on disk) and cut them to ``start:stop``.
 * :func:`windows`, :func:`window_labels`, :func:`build_training_set`, :func:`training_set`.
-* :func:`join` — one take continued by another with a short blend (the walk→jog test of §6.2).
+* :func:`join` — one take continued by another with a short blend (the walk→jog test of §6.2);
+  :func:`join_sequence` — a join built on the clips (phase-matched blends, standing parts) as the
+  studio renders it.
+* Per-frame labels from a label file (``labels:``, :mod:`fasttrack.motion.labels`) become the
+  sequence's segments, so each training window takes the label of its target frame.
+* A ``hold`` entry is a synthetic standing clip (:func:`fasttrack.motion.join.standing_clip`),
+  flagged ``synthetic``.
 * :func:`split_by_name`, :func:`split_random` — train/test splits of whole sequences.
 """
 from __future__ import annotations
@@ -37,7 +43,7 @@ from ..io import atomic_path
 from .representation import ABSOLUTE_DOF, VELOCITY_DOF, Normalizer, from_invariant, to_invariant, wrap_angle
 
 __all__ = ["Sequence", "load_sequences", "windows", "window_labels", "build_training_set", "training_set",
-           "train_sequences", "test_sequences", "load_joins", "join", "split_by_name", "split_random",
+           "train_sequences", "test_sequences", "load_joins", "join", "join_sequence", "spec_clip", "split_by_name", "split_random",
            "INVARIANT_OFFSET"]
 
 #: invariant row t of a sequence describes pose frame t + INVARIANT_OFFSET
@@ -228,12 +234,49 @@ def load_sequences(specs, fps: float, cache_dir=None, where: str = "data") -> li
         if bad.size:
             raise InputError(f"{path}: {place}: frame {spec.start + int(bad[0])}: retargeted pose or marker is NaN "
                              f"(check the take's channels, or cut it with start/stop)")
-        segs = [(s.label, s.start - spec.start, (stop if s.stop is None else s.stop) - spec.start)
-                for s in spec.segments]
+        if getattr(spec, "hold", None) is not None:
+            out.append(_standing_sequence(spec, fps, place))
+            continue
+        if getattr(spec, "labels", None) is not None:
+            from .labels import spec_segments
+            segs = list(spec_segments(spec, fps, spec.start, stop, T, place))
+        else:
+            segs = [(s.label, s.start - spec.start, (stop if s.stop is None else s.stop) - spec.start)
+                    for s in spec.segments]
         out.append(Sequence(name=spec.name or path.stem, label=spec.label, fps=float(d["fps"]), poses=poses,
                             markers=markers, body=_body_from_arrays(d), synthetic=False, segments=tuple(segs),
                             source=str(path), residual_mm=float(d["residual_mm"])))
     return out
+
+
+def spec_clip(spec, fps: float, where: str = "data"):
+    """The Clip of a SequenceSpec as the studio reads it: T-pose dropped, resampled to ``fps``, cut to
+    start:stop, and (``hold``) made a standing clip (:func:`fasttrack.motion.join.part_clip`)."""
+    from .join import part_clip
+    from .skeleton import read_mocap, resample
+    clip = resample(read_mocap(spec.file, spec.skeleton), fps)
+    stop = clip.n_frames if spec.stop is None else int(spec.stop)
+    if spec.start >= clip.n_frames or stop > clip.n_frames:
+        raise InputError(f"{spec.file}: {where}: frames {spec.start}:{stop} lie past the end of the take "
+                         f"({clip.n_frames} frames at {fps:g} fps); set start < {clip.n_frames} and "
+                         f"stop <= {clip.n_frames} (or null)")
+    return part_clip(clip.frames(spec.start, stop), spec)
+
+
+def _clip_sequence(clip, name: str, label: str, segments, synthetic: bool) -> Sequence:
+    """A Clip retargeted onto the body model as a Sequence."""
+    from .retarget import retarget
+    ret = retarget(clip)
+    return Sequence(name=name, label=label, fps=float(clip.fps), poses=ret.poses, markers=ret.markers,
+                    body=ret.body, synthetic=synthetic, segments=tuple(segments), source=clip.source,
+                    residual_mm=float(ret.residual_mm))
+
+
+def _standing_sequence(spec, fps: float, where: str) -> Sequence:
+    """A ``hold`` entry: the synthetic standing clip of the take, retargeted (flagged synthetic)."""
+    clip = spec_clip(spec, fps, where)
+    return _clip_sequence(clip, spec.name or f"{Path(spec.file).stem}_stand", spec.label,
+                          ((spec.label, 0, clip.n_frames),), True)
 
 
 def train_sequences(data, cache_dir=None) -> list[Sequence]:
@@ -245,6 +288,10 @@ def load_joins(join_specs, fps: float, blend: int, cache_dir=None) -> list[Seque
     """Synthetic sequences of ``data.join``: each spec's parts joined in order (``spec.blend`` or ``blend`` frames)."""
     out = []
     for i, js in enumerate(join_specs):
+        if getattr(js, "method", "splice") != "splice" or any(getattr(p, "hold", None) is not None
+                                                              for p in js.parts):
+            out.append(join_sequence(js, fps, blend, f"data.join[{i}]"))
+            continue
         parts = load_sequences(js.parts, fps, cache_dir, f"data.join[{i}].parts")
         b = blend if js.blend is None else js.blend
         seq = parts[0]
@@ -252,6 +299,16 @@ def load_joins(join_specs, fps: float, blend: int, cache_dir=None) -> list[Seque
             seq = join(seq, nxt, b, name=js.name)
         out.append(seq)
     return out
+
+
+def join_sequence(js, fps: float, blend: int, where: str = "data.join") -> Sequence:
+    """A join spec built at the Clip level, as the studio renders it (:func:`fasttrack.motion.join.join_spec_clips`:
+    a phase-matched join or parts with ``hold``), retargeted; flagged synthetic."""
+    from .join import join_spec_clips
+    clips = [spec_clip(p, fps, f"{where}.parts[{k}]") for k, p in enumerate(js.parts)]
+    b = blend if js.blend is None else js.blend
+    clip, segments = join_spec_clips(clips, js, b)
+    return _clip_sequence(clip, js.name, "+".join(p.label for p in js.parts), segments, True)
 
 
 def test_sequences(data, cache_dir=None) -> list[Sequence]:
