@@ -7,6 +7,7 @@ With ``u = τ_k · fps_in = i + s`` (``0 ≤ s < 1``)::
     q_k = slerp(q_i, q_{i+1}, s),      t_k = (1 − s) t_i + s t_{i+1}
 
 so a rate that divides the input rate (120 → 60, 120 → 30) returns exactly every n-th frame.
+Per-frame joint offsets (a translating non-root joint, ``Clip.joint_offsets``) are lerped like ``t``.
 """
 from __future__ import annotations
 
@@ -50,4 +51,7 @@ def resample(clip: Clip, fps: float) -> Clip:
     R[exact] = clip.rotations[i[exact]]                     # keep input frames bit-exact
     t = (1.0 - s)[:, None] * clip.root_translation[i] + s[:, None] * clip.root_translation[j]
     t[exact] = clip.root_translation[i[exact]]
-    return dataclasses.replace(clip, fps=fps, rotations=R, root_translation=t)
+    jo = clip.joint_offsets
+    if jo is not None:
+        jo = (1.0 - s)[:, None, None] * jo[i] + s[:, None, None] * jo[j]
+    return dataclasses.replace(clip, fps=fps, rotations=R, root_translation=t, joint_offsets=jo)

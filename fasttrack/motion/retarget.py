@@ -25,7 +25,12 @@ Per frame and frame f, in tree order (parent p first), vectorised over time:
 4. ``R_f = R_p · R(θ_f)`` — the *model's* rotation, so projection errors do not accumulate.
 
 Angles are unwrapped over time (``np.unwrap``) and each series is shifted by a multiple of 2π
-into its joint limits where that helps; nothing is clipped. Segment lengths and offsets are the
+into its joint limits where that helps; then, for each joint whose series still leaves its limits,
+:func:`continuous_into_limits` picks per frame among the equivalent angle sets (the other Euler
+branch ``(a+π, π−b, c+π)`` and 2π shifts of each angle) the path that leaves the limits least
+while every step stays within ±π (a dynamic programme): the same posture gets the same angle
+after arm circles, at any frame rate, and series inside their limits are kept bit for bit.
+Nothing is clipped unless ``invalid: clamp`` asks for it (:func:`apply_invalid`). Segment lengths and offsets are the
 subject's own (mean over the take; left and right cone lengths share one value per kind, as
 :class:`~fasttrack.body.model.BodyShape` does); stature is estimated from the vertical chain.
 The ground-truth markers are the source points, and ``residual_mm`` is
@@ -35,6 +40,7 @@ from __future__ import annotations
 
 import dataclasses
 from dataclasses import dataclass, field
+from pathlib import Path
 
 import numpy as np
 from .._jit import njit
@@ -69,6 +75,7 @@ class Retargeted:
     per_marker_mm: np.ndarray = field(default_factory=lambda: np.zeros(0))   # (15,) mean per marker
     max_mm: float = float("nan")   # largest single marker error
     source: str = ""
+    notes: tuple = ()          # what reading inferred (axes, unit, rest pose) and what was done to invalid frames
 
 
 # --------------------------------------------------------------------------------------------------
@@ -249,11 +256,17 @@ def _pick_branches(A, B, lower, upper, out):
 
 
 def _euler3(axes: tuple[int, ...], Rrel, lower, upper):
+    return _euler3_both(axes, Rrel, lower, upper)[0]
+
+
+def _euler3_both(axes: tuple[int, ...], Rrel, lower, upper):
+    """(picked branch, the other branch) (F,3) of the Euler decomposition in ``axes``."""
     prin, alt = matrix_to_euler(Rrel, "".join("xyz"[a] for a in axes))
     out = np.empty_like(prin)
     _pick_branches(np.ascontiguousarray(prin), np.ascontiguousarray(alt), np.ascontiguousarray(lower),
                    np.ascontiguousarray(upper), out)
-    return out
+    other = np.where(np.all(out == prin, axis=1, keepdims=True), alt, prin)
+    return out, other
 
 
 def unwrap_into_limits(poses: np.ndarray) -> np.ndarray:
@@ -273,6 +286,130 @@ def unwrap_into_limits(poses: np.ndarray) -> np.ndarray:
                     best, best_k = v, k
             s = s + 2 * np.pi * best_k
         x[:, d] = s
+    return x
+
+
+#: cost per radian·frame of leaving a joint limit, against the squared steps (rad²) of the path
+LIMIT_COST = 1.0
+#: the 2π shifts tried per angle and frame
+SHIFTS = (-1, 0, 1)
+
+
+@njit
+def _limit_path(cand, lower, upper, limit_cost, shifts, out_state):
+    """Viterbi over states (branch b, shifts k_i): cand (F,B,n) values, state value cand[t,b] + 2π k.
+
+    cost = Σ_t limit_cost·violation(t) + Σ_t ‖Δ_t‖² with every |Δ_t,i| ≤ π (else not allowed), plus
+    1e-9 per frame off state 0 (branch 0, no shift: the series as given) to break ties towards it.
+    """
+    F, B, n = cand.shape
+    K = shifts.shape[0]
+    nk = K ** n
+    S = B * nk
+    two_pi = 2.0 * np.pi
+    val = np.empty((S, n))
+    prev_val = np.empty((S, n))
+    cost = np.empty(S)
+    new = np.empty(S)
+    back = np.empty((F, S), dtype=np.int64)
+    zero_k = 0
+    for i in range(n):
+        zero_k = zero_k * K + (K // 2)
+    for t in range(F):
+        for s in range(S):
+            b = s // nk
+            r = s % nk
+            v = 0.0
+            for i in range(n - 1, -1, -1):
+                k = shifts[r % K]
+                r //= K
+                x = cand[t, b, i] + two_pi * k
+                val[s, i] = x
+                if x < lower[i]:
+                    v += lower[i] - x
+                elif x > upper[i]:
+                    v += x - upper[i]
+            own = limit_cost * v + (0.0 if s == zero_k else 1e-9)
+            if t == 0:
+                new[s] = own
+                back[t, s] = -1
+            else:
+                best = np.inf
+                arg = -1
+                for q in range(S):
+                    if not np.isfinite(cost[q]):
+                        continue
+                    c = cost[q]
+                    ok = True
+                    for i in range(n):
+                        d = val[s, i] - prev_val[q, i]
+                        if d > np.pi + 1e-9 or d < -np.pi - 1e-9:
+                            ok = False
+                            break
+                        c += d * d
+                    if ok and c < best:
+                        best = c
+                        arg = q
+                new[s] = best + own
+                back[t, s] = arg
+        for s in range(S):
+            cost[s] = new[s]
+            for i in range(n):
+                prev_val[s, i] = val[s, i]
+    s_best = 0
+    for s in range(S):
+        if cost[s] < cost[s_best]:
+            s_best = s
+    for t in range(F - 1, -1, -1):
+        out_state[t] = s_best
+        s_best = back[t, s_best]
+
+
+def _violation(x, lo, hi):
+    return np.maximum(lo - x, 0.0) + np.maximum(x - hi, 0.0)
+
+
+def continuous_into_limits(poses: np.ndarray, others: dict) -> np.ndarray:
+    """Per joint leaving its limits: the path of equivalent angle sets (module docstring) that leaves them least.
+
+    ``others`` maps a 3-DoF joint's DoF indices (tuple) to its other Euler branch (F,3); every other
+    limited angle DoF is treated alone (2π shifts only). A joint's series is replaced only where the
+    path lowers its total violation; steps stay within ±π.
+    """
+    x = poses.copy()
+    groups = [(tuple(ix), oth) for ix, oth in others.items()]
+    grouped = {i for ix, _ in groups for i in ix}
+    groups += [((d,), None) for d in range(N_DOF) if DOF_AXIS[d] < 3 and d not in grouped]
+    shifts = np.array(SHIFTS, dtype=np.int64)
+    two_pi = 2.0 * np.pi
+    for ix, oth in groups:
+        ix_a = np.array(ix)
+        lo, hi = DOF_LOWER[ix_a], DOF_UPPER[ix_a]
+        if not (np.all(np.isfinite(lo)) or np.all(np.isfinite(hi))) and len(ix) == 1:
+            continue
+        cur = x[:, ix_a]
+        before = _violation(cur, lo, hi).sum()
+        if before <= 0.0:
+            continue
+        if oth is None:
+            cand = cur[:, None, :]
+        else:
+            near = oth + two_pi * np.round((cur - oth) / two_pi)
+            cand = np.stack([cur, near], axis=1)
+        state = np.empty(x.shape[0], dtype=np.int64)
+        _limit_path(np.ascontiguousarray(cand), np.ascontiguousarray(lo), np.ascontiguousarray(hi),
+                    LIMIT_COST, shifts, state)
+        K, n = len(SHIFTS), len(ix)
+        nk = K ** n
+        b = state // nk
+        r = state % nk
+        ks = np.empty((x.shape[0], n))
+        for i in range(n - 1, -1, -1):
+            ks[:, i] = shifts[r % K]
+            r //= K
+        path = cand[np.arange(x.shape[0]), b] + two_pi * ks
+        if _violation(path, lo, hi).sum() < before - 1e-9:
+            x[:, ix_a] = path
     return x
 
 
@@ -323,6 +460,7 @@ def retarget(clip: Clip) -> Retargeted:
     t = np.zeros((Fn, N_FRAMES, 3))
     off = np.zeros((N_FRAMES, 3))
     poses = np.zeros((Fn, N_DOF))
+    others = {}                      # 3-DoF joint → its other Euler branch (continuous_into_limits)
     F_ = FRAME_INDEX
 
     # --- pelvis: the source root frame, aligned at rest (z up, y along the hip line)
@@ -331,7 +469,7 @@ def retarget(clip: Clip) -> Retargeted:
     M0 = _frame(np.array([0.0, 0.0, 1.0])[None], 2, 1.0, hip_line[None], 1)[0]
     T0 = G[:, P["pelvis"][0]] @ M0
     idx, axes = _frame_dofs(0)
-    poses[:, idx] = _euler3(axes, T0, DOF_LOWER[idx], DOF_UPPER[idx])
+    poses[:, idx], others[tuple(idx)] = _euler3_both(axes, T0, DOF_LOWER[idx], DOF_UPPER[idx])
     poses[:, 0:3] = m["pelvis"]
     R[:, 0] = _dof_rotation(axes, poses[:, idx])
     t[:, 0] = m["pelvis"]
@@ -347,7 +485,7 @@ def retarget(clip: Clip) -> Retargeted:
         rel = np.swapaxes(R[:, pa], 1, 2) @ T
         idx, axes = _frame_dofs(f)
         if len(axes) == 3:
-            th = _euler3(axes, rel, DOF_LOWER[idx], DOF_UPPER[idx])
+            th, others[tuple(idx)] = _euler3_both(axes, rel, DOF_LOWER[idx], DOF_UPPER[idx])
         else:
             th = project_dofs(axes, rel, weights)
         poses[:, idx] = th
@@ -411,6 +549,8 @@ def retarget(clip: Clip) -> Retargeted:
         lengths.setdefault("foot", []).append(float(np.linalg.norm(rest_pt[f"{s}_toe_end"] - rest_pt[f"{s}_ankle"])))
 
     poses = unwrap_into_limits(poses)
+    # the other branch, unwrapped alongside (continuous_into_limits brings it next to the series)
+    poses = continuous_into_limits(poses, others)
     body = _body(off, head_len, lengths)
     truth = np.stack([m[k] for k in MARKER_POINT], axis=1)
     Rk, tk = forward_kinematics(poses, body)
@@ -448,13 +588,122 @@ def _body(off: np.ndarray, head_len: float, lengths: dict) -> BodyShape:
     return body_from_lengths(height, **L, **kw)
 
 
-def load_take(path, fps: float | None, skeleton=None, name=None) -> Retargeted:
-    """Read a take, drop its leading T-pose, resample to ``fps`` (None: keep the file's rate), retarget."""
+def load_take(path, fps: float | None, skeleton=None, name=None, options=None) -> Retargeted:
+    """Read a take (:func:`fasttrack.motion.intake.read_take`: map, axes, unit, rest pose, leading T-pose
+    dropped), resample to ``fps`` (None: keep the file's rate), retarget, apply ``options.invalid``."""
+    from .intake import TakeOptions, read_take
     from .resample import resample
-    clip = read_mocap(path, skeleton=skeleton, drop_tpose=True)
+    opts = options if options is not None else TakeOptions()
+    clip, notes = read_take(path, skeleton=skeleton, options=opts)
     if fps is not None:
         clip = resample(clip, fps)
     ret = retarget(clip)
+    ret = dataclasses.replace(ret, notes=tuple(notes))
+    ret = apply_invalid(ret, opts.invalid)
     if name is not None:
         ret = dataclasses.replace(ret, name=str(name))
     return ret
+
+
+# --------------------------------------------------------------------------------------------------
+# validity that tells
+# --------------------------------------------------------------------------------------------------
+
+#: a take with a smaller share of valid frames is "mostly invalid" (run / train warn)
+MOSTLY_INVALID = 0.5
+
+
+@dataclass(frozen=True)
+class LimitReport:
+    """Which frames are valid and, per DoF, how often and how far the poses leave the limits (radians)."""
+    valid: np.ndarray          # (F,) bool: fasttrack.body.kinematics.validity (limits and collisions)
+    out_frames: np.ndarray     # (40,) frames outside each DoF's limits
+    worst: np.ndarray          # (40,) largest excess over the limit (rad; 0 inside)
+    lowest: np.ndarray         # (40,) smallest value
+    highest: np.ndarray        # (40,) largest value
+
+    @property
+    def share(self) -> float:
+        return float(np.mean(self.valid)) if self.valid.size else 0.0
+
+    def describe(self, top: int = 3) -> str:
+        """``"r_wrist_y leaves [-100, 100] deg in 80 % of frames by up to 35 deg; ..."`` (``""`` when all valid)."""
+        from ..body.model import DOF
+        F = max(self.valid.size, 1)
+        parts = []
+        for k in np.argsort(-self.worst, kind="stable")[:top]:
+            if self.out_frames[k] == 0:
+                break
+            parts.append(f"{DOF[k].name} leaves [{np.degrees(DOF_LOWER[k]):.0f}, {np.degrees(DOF_UPPER[k]):.0f}] deg "
+                         f"in {self.out_frames[k] / F:.0%} of frames by up to {np.degrees(self.worst[k]):.0f} deg")
+        n_col = int(np.sum(~self.valid)) - int(np.sum(np.any(self._out_mask, axis=1))) if self._out_mask is not None else 0
+        if n_col > 0:
+            parts.append(f"{n_col} frames with interpenetrating limbs")
+        return "; ".join(parts)
+
+    _out_mask: np.ndarray | None = None
+
+
+def limit_report(poses: np.ndarray, body: BodyShape) -> LimitReport:
+    """The :class:`LimitReport` of retargeted poses (F,40)."""
+    from ..body.kinematics import validity
+    x = np.asarray(poses, dtype=np.float64)
+    lo, hi = DOF_LOWER, DOF_UPPER
+    exc = np.maximum(lo - x, 0.0) + np.maximum(x - hi, 0.0)
+    exc[~np.isfinite(x)] = np.inf
+    out = exc > 0
+    return LimitReport(valid=validity(x, body) if x.shape[0] else np.zeros(0, dtype=bool), out_frames=out.sum(axis=0),
+                       worst=exc.max(axis=0) if x.shape[0] else np.zeros(N_DOF),
+                       lowest=x.min(axis=0) if x.shape[0] else np.zeros(N_DOF),
+                       highest=x.max(axis=0) if x.shape[0] else np.zeros(N_DOF), _out_mask=out)
+
+
+def _residuals(poses, markers, body):
+    Rk, tk = forward_kinematics(poses, body)
+    err = np.linalg.norm(fk_markers(Rk, tk, body) - markers, axis=2)
+    return float(err.mean()), err.mean(axis=0), float(err.max())
+
+
+def apply_invalid(ret: Retargeted, action: str) -> Retargeted:
+    """What to do with a take's invalid frames: ``keep`` (as retargeted), ``clamp`` (each DoF clipped into
+    its limits; the residual is recomputed), ``widen`` (kept; the note says which limits to widen in
+    the DoF table, :mod:`fasttrack.body.model`, and by how much), ``drop`` (only the longest run of
+    valid frames is kept)."""
+    if action == "keep":
+        return ret
+    rep = limit_report(ret.poses, ret.body)
+    n_bad = int(np.sum(~rep.valid))
+    if n_bad == 0:
+        return ret
+    src = Path(ret.source).name if ret.source else ret.name
+    if action == "clamp":
+        poses = np.clip(ret.poses, DOF_LOWER, DOF_UPPER)
+        mean, per, mx = _residuals(poses, ret.markers, ret.body)
+        note = f"{src}: invalid: clamp: {int(np.sum(np.any(rep._out_mask, axis=1)))} frames clipped into the limits"
+        return dataclasses.replace(ret, poses=poses, residual_mm=mean, per_marker_mm=per, max_mm=mx,
+                                   notes=ret.notes + (note,))
+    if action == "widen":
+        note = f"{src}: invalid: widen: {n_bad} invalid frames kept ({rep.describe(top=N_DOF) or 'collisions only'})"
+        return dataclasses.replace(ret, notes=ret.notes + (note,))
+    if action == "drop":
+        v = rep.valid.astype(np.int8)
+        edges = np.flatnonzero(np.diff(np.concatenate([[0], v, [0]])))
+        runs = edges.reshape(-1, 2)
+        if runs.size == 0:
+            raise InputError(f"{src}: invalid: drop: no valid frame left ({rep.describe()}); use clamp or widen")
+        a, b = runs[np.argmax(runs[:, 1] - runs[:, 0])]
+        poses, markers = ret.poses[a:b], ret.markers[a:b]
+        mean, per, mx = _residuals(poses, markers, ret.body)
+        note = f"{src}: invalid: drop: kept frames {a}:{b} (the longest valid run) of {ret.poses.shape[0]}"
+        return dataclasses.replace(ret, poses=poses, markers=markers, residual_mm=mean, per_marker_mm=per, max_mm=mx,
+                                   notes=ret.notes + (note,))
+    raise InputError(f"invalid: {action!r}: expected keep, clamp, widen or drop")
+
+
+def invalid_warning(poses, body: BodyShape, where: str) -> str:
+    """One line for a mostly invalid take (share of valid frames below :data:`MOSTLY_INVALID`), else ``""``."""
+    rep = limit_report(poses, body)
+    if rep.share >= MOSTLY_INVALID:
+        return ""
+    return (f"warning: {where}: only {rep.share:.0%} of frames are valid ({rep.describe(top=2) or 'limb collisions'}); "
+            f"set invalid: clamp, widen or drop on the entry")

@@ -222,7 +222,8 @@ class Skeleton:
     parents: np.ndarray      # (J,) int64, -1 for the root
     offsets: np.ndarray      # (J, 3) mm, rest offset of each joint in its parent's frame
     end_sites: np.ndarray    # (J, 3) mm offset of the joint's end site (zeros if none)
-    family: str              # "cmu", "game22" or "" (unknown names: retargeting refuses it)
+    family: str              # "cmu", "game22", a user map's name or "" (unknown names: retargeting refuses it)
+    mapping: object = None   # a user's SkeletonMap (fasttrack.motion.mapping); None: the family's shipped map
 
     def __post_init__(self):
         J = len(self.names)
@@ -264,6 +265,10 @@ class Clip:
     rotations: np.ndarray         # (F, J, 3, 3)
     root_translation: np.ndarray  # (F, 3) mm
     source: str
+    #: (F, J, 3) mm per-frame offsets replacing ``skeleton.offsets`` (joints that translate: a moving
+    #: child of a static root); None when only the root moves. Row 0 (the root) is not used.
+    joint_offsets: np.ndarray | None = None
+    info: str = ""                # what the reader inferred (axes, unit), for messages
 
     def __post_init__(self):
         R = np.ascontiguousarray(self.rotations, dtype=np.float64)
@@ -275,6 +280,11 @@ class Clip:
         object.__setattr__(self, "rotations", R)
         object.__setattr__(self, "root_translation", t)
         object.__setattr__(self, "fps", float(self.fps))
+        if self.joint_offsets is not None:
+            o = np.ascontiguousarray(self.joint_offsets, dtype=np.float64)
+            if o.shape != (R.shape[0], J, 3):
+                raise ValueError(f"Clip: joint_offsets must be (F,{J},3); got {o.shape}")
+            object.__setattr__(self, "joint_offsets", o)
 
     @property
     def n_frames(self) -> int:
@@ -285,11 +295,13 @@ class Clip:
         return Path(self.source).stem
 
     def global_transforms(self) -> tuple[np.ndarray, np.ndarray]:
-        """World rotations G (F,J,3,3) and joint positions p (F,J,3): ``G_j = G_p R_j``, ``p_j = p_p + G_p o_j``."""
+        """World rotations G (F,J,3,3) and joint positions p (F,J,3): ``G_j = G_p R_j``, ``p_j = p_p + G_p o_j``
+        (``o_j`` per frame where :attr:`joint_offsets` is given)."""
         sk = self.skeleton
         F, J = self.rotations.shape[:2]
         G = np.empty((F, J, 3, 3))
         p = np.empty((F, J, 3))
+        jo = self.joint_offsets
         for j in range(J):
             pa = sk.parents[j]
             if pa < 0:
@@ -297,7 +309,10 @@ class Clip:
                 p[:, j] = self.root_translation + sk.offsets[j]
             else:
                 G[:, j] = G[:, pa] @ self.rotations[:, j]
-                p[:, j] = p[:, pa] + G[:, pa] @ sk.offsets[j]
+                if jo is None:
+                    p[:, j] = p[:, pa] + G[:, pa] @ sk.offsets[j]
+                else:
+                    p[:, j] = p[:, pa] + np.einsum("fab,fb->fa", G[:, pa], jo[:, j])
         return G, p
 
     def joint_positions(self) -> np.ndarray:
@@ -313,8 +328,9 @@ class Clip:
     def frames(self, start: int = 0, stop: int | None = None, step: int = 1) -> "Clip":
         """The clip restricted to frames ``start:stop:step`` (fps divided by ``step``)."""
         sl = slice(start, stop, step)
+        jo = None if self.joint_offsets is None else self.joint_offsets[sl]
         return dataclasses.replace(self, rotations=self.rotations[sl], root_translation=self.root_translation[sl],
-                                   fps=self.fps / step)
+                                   fps=self.fps / step, joint_offsets=jo)
 
 
 # --------------------------------------------------------------------------------------------------
