@@ -4,8 +4,9 @@ Grammar read: ``HIERARCHY``, ``ROOT name { OFFSET x y z  CHANNELS n c1..cn  (JOI
 { OFFSET x y z })* }``, ``MOTION``, ``Frames: F``, ``Frame Time: dt``, then F rows of the channel
 values (degrees, lengths in the file's unit). Any channel order per joint: the rotation channels
 of a joint, in the order listed, give ``R = R_c1 · R_c2 · R_c3`` (BVH semantics). The root's
-position is ``OFFSET + (Xposition, Yposition, Zposition)``. Position channels on other joints are
-accepted only when they hold constant values (they then replace the joint's OFFSET).
+position is ``OFFSET + (Xposition, Yposition, Zposition)``. Position channels on other joints
+replace the joint's OFFSET: constant ones in the skeleton, moving ones frame by frame
+(``Clip.joint_offsets``; e.g. a static root whose child ``Hips`` carries the body's translation).
 
 Axes and units (see :mod:`fasttrack.motion.skeleton`): BVH states neither. When the joint names
 belong to a known family (:mod:`fasttrack.motion.families`) the up axis is the signed coordinate
@@ -291,6 +292,7 @@ def read_bvh(path, units_mm: float | None = None, up: str | None = None, forward
     ends = np.array(ends, dtype=np.float64)
     R = np.empty((n_frames, J, 3, 3))
     root_t = np.zeros((n_frames, 3))
+    joint_t = None                       # (F, J, 3) per-frame offsets when a non-root joint translates
     col = 0
     for j in range(J):
         ch = channels[j]
@@ -307,11 +309,15 @@ def read_bvh(path, units_mm: float | None = None, up: str | None = None, forward
                     root_t[:, _POS[c]] = vals
                 else:
                     if n_frames and np.ptp(vals) > 1e-6 * max(1.0, np.abs(vals).max()):
-                        raise InputError(f"{name}: line {chan_lines[j]}: joint {names[j]!r} has a moving "
-                                         f"{c} channel; only the root may translate (re-export without "
-                                         f"joint translations)")
-                    if n_frames:
+                        # a translating joint (e.g. a static root with the body's motion on its child):
+                        # its position channels replace its OFFSET frame by frame (Clip.joint_offsets)
+                        if joint_t is None:
+                            joint_t = np.broadcast_to(offsets, (n_frames, J, 3)).copy()
+                        joint_t[:, j, _POS[c]] = vals
+                    elif n_frames:
                         offsets[j, _POS[c]] = vals[0]
+                        if joint_t is not None:
+                            joint_t[:, j, _POS[c]] = vals[0]
         col += len(ch)
 
     # --- axes and units
@@ -326,7 +332,9 @@ def read_bvh(path, units_mm: float | None = None, up: str | None = None, forward
     skel = Skeleton(names=tuple(names), parents=np.array(parents, dtype=np.int64),
                     offsets=(offsets @ S.T) * units_mm, end_sites=(ends @ S.T) * units_mm, family=family)
     return Clip(skeleton=skel, fps=snap_fps(1.0 / dt), rotations=R, root_translation=(root_t @ S.T) * units_mm,
-                source=str(path))
+                source=str(path), joint_offsets=None if joint_t is None else (joint_t @ S.T) * units_mm,
+                info=f"{up or u_ax} up, {forward or f_ax} forward, {units_mm:g} mm per unit"
+                     + ("" if up or forward or family else " (BVH custom: no known family to infer from)"))
 
 
 def _check_rotation_range(name, data, channels, rows) -> None:
