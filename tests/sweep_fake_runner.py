@@ -1,11 +1,12 @@
-"""A stand-in for fasttrack.tracking.runner with the contract's API, for tests of fasttrack sweep.
+"""A stand-in for the experiment runner (a :class:`fasttrack.experiment.sweep.Runner`), for tests of fasttrack sweep.
 
 It plans ``methods × seeds × one camera set`` from a real config, and its jobs do a
 little seeded NumPy work and record, per job, the worker's pid, Numba's thread count
 and the BLAS variables. Flag files under the output folder steer it:
 ``fail-<key>`` makes that job raise, ``crash-<key>`` kills its worker process,
 ``slow`` (holding seconds) makes every job sleep first.
-Every computation appends its key to ``<output>/calls.log``.
+Every computation appends its key to ``<output>/calls.log``. :data:`RUNNER` is what the tests
+hand to the sweep; its functions pickle by reference into the worker processes.
 """
 from __future__ import annotations
 
@@ -15,15 +16,16 @@ import time
 from pathlib import Path
 
 import h5py
+import numba
 import numpy as np
 
 from fasttrack.io import atomic_path, write_text
 
+from fasttrack.experiment.plan import Job  # the real job key: the sweep must see the same
+from fasttrack.experiment.sweep import Runner
+
 METHODS = ("baseline", "crbm")
 CAMERAS = ("C1", "C2")
-
-
-from fasttrack.tracking.runner import Job  # the real job key: the sweep must see the same
 
 
 def plan_jobs(cfg) -> list[Job]:
@@ -45,10 +47,17 @@ def prepare(cfg, progress=None):
     return table
 
 
+def job_path(cfg, job: Job) -> Path:
+    return Path(cfg.output) / "jobs" / f"{job.key}.h5"
+
+
+def job_is_current(cfg, job: Job) -> bool:
+    return job_path(cfg, job).exists()
+
+
 def run_job(cfg, job: Job, threads: int = 0, progress=None) -> Path:
-    import numba
     out = Path(cfg.output)
-    path = out / "jobs" / f"{job.key}.h5"
+    path = job_path(cfg, job)
     if path.exists():
         return path
     scale = json.loads((out / "prepared.json").read_text())["scale"]    # re-read what prepare wrote
@@ -83,3 +92,6 @@ def collect(cfg, paths: list[Path]) -> Path:
     report = out / "report.md"
     write_text(report, "\n".join(lines) + "\n")
     return report
+
+
+RUNNER = Runner(plan_jobs, prepare, run_job, collect, job_path, job_is_current, Job)

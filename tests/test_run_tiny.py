@@ -9,7 +9,8 @@ import pytest
 from fasttrack._jit import set_threads
 from fasttrack.cli import main
 from fasttrack.config import load_config
-from fasttrack.tracking import runner
+from fasttrack.experiment import artefacts, plan, runner, takes
+from fasttrack.vision.observe import StoredObservations
 
 ROOT = Path(__file__).resolve().parents[1]
 TINY = ROOT / "configs" / "tiny.yaml"
@@ -55,13 +56,13 @@ def test_rerun_reuses_everything(tiny_run, capsys):
 def test_same_seed_same_result_at_1_and_2_threads(tiny_run, method, filt):
     cfg = load_config(TINY, {"output": str(tiny_run)})
     cfg = dataclasses.replace(cfg, tracker=dataclasses.replace(cfg.tracker, frames=5, filter=filt))
-    take = runner.load_truth(runner.take_dir(cfg))
-    method = runner.method_by_name(cfg, method)
-    models = runner.method_models(cfg, method)
+    take = takes.load_take(takes.take_dir(cfg))
+    method = plan.method_by_name(cfg, method)
+    models = artefacts.method_models(cfg, method)
     results = []
     for threads in (1, 2):
         set_threads(threads)
-        obs = runner.StoredObservations(runner.observations_path(cfg), take.cameras, ("BW1", "BW2"))
+        obs = StoredObservations(artefacts.observations_path(cfg), take.cameras, ("BW1", "BW2"))
         res, _ = runner.track(cfg, method, models, obs, take.poses, take.body, seed=3, frames=5)
         obs.close()
         results.append(res)
@@ -81,9 +82,9 @@ def test_changed_settings_rerun_stale_jobs(tiny_run):
     assert main(["run", str(TINY), "--output", str(tiny_run), "--frames", "6", "--particles", "32"]) == 0
     assert all(p.stat().st_mtime_ns != m for p, m in zip(jobs, mtimes))
     cfg = load_config(TINY, {"output": str(tiny_run), "tracker": {"frames": 6, "particles": 32}})
-    assert all(runner.job_is_current(cfg, j) for j in runner.plan_jobs(cfg))
+    assert all(artefacts.job_is_current(cfg, j) for j in plan.plan_jobs(cfg))
     cfg_old = load_config(TINY, {"output": str(tiny_run), "tracker": {"frames": 6}})
-    assert not any(runner.job_is_current(cfg_old, j) for j in runner.plan_jobs(cfg_old))
+    assert not any(artefacts.job_is_current(cfg_old, j) for j in plan.plan_jobs(cfg_old))
 
 
 # ----------------------------------------------------------------------------------------------
@@ -91,11 +92,11 @@ def test_changed_settings_rerun_stale_jobs(tiny_run):
 # ----------------------------------------------------------------------------------------------
 
 def _track(cfg, method="baseline", seed=3, frames=5, **kw):
-    take = runner.load_take(runner.take_dir(cfg))
-    obs = runner.StoredObservations(runner.observations_path(cfg), take.cameras, ("BW1", "BW2"))
+    take = takes.load_take(takes.take_dir(cfg))
+    obs = StoredObservations(artefacts.observations_path(cfg), take.cameras, ("BW1", "BW2"))
     try:
-        res, _ = runner.track(cfg, runner.method_by_name(cfg, method), runner.method_models(cfg, runner.method_by_name(cfg, method)),
-                              obs, take.poses, runner.take_body(cfg, take), seed=seed, frames=frames, **kw)
+        res, _ = runner.track(cfg, plan.method_by_name(cfg, method), artefacts.method_models(cfg, plan.method_by_name(cfg, method)),
+                              obs, take.poses, takes.take_body(cfg, take), seed=seed, frames=frames, **kw)
     finally:
         obs.close()
     return res
@@ -103,7 +104,7 @@ def _track(cfg, method="baseline", seed=3, frames=5, **kw):
 
 def test_init_file_of_the_true_poses_gives_the_truth_start(tiny_run, tmp_path):
     cfg = load_config(TINY, {"output": str(tiny_run)})
-    take = runner.load_take(runner.take_dir(cfg))
+    take = takes.load_take(takes.take_dir(cfg))
     ref = _track(cfg, "crbm")
     np.save(tmp_path / "init.npy", take.poses[:5])            # extra rows are ignored: the first two start it
     cfg_file = dataclasses.replace(cfg, tracker=dataclasses.replace(cfg.tracker, init=tmp_path / "init.npy"))
@@ -115,9 +116,9 @@ def test_init_file_of_the_true_poses_gives_the_truth_start(tiny_run, tmp_path):
     res1 = _track(dataclasses.replace(cfg, tracker=dataclasses.replace(cfg.tracker, init=tmp_path / "one.npy")))
     assert res1["frames"][0] == 1 and res1["estimates"].shape == (4, 40)
     # the stamp follows the file's content; init: truth keeps the stamps of before the key existed
-    job = runner.plan_jobs(cfg)[0]
-    assert runner.job_stamp(cfg, job) != runner.job_stamp(cfg_file, job)
-    assert "init" not in runner.tracker_stamp_part(cfg.tracker)
+    job = plan.plan_jobs(cfg)[0]
+    assert artefacts.job_stamp(cfg, job) != artefacts.job_stamp(cfg_file, job)
+    assert "init" not in artefacts.tracker_stamp_part(cfg.tracker)
 
 
 def _take_without_truth(tiny_run, dest):
@@ -127,7 +128,7 @@ def _take_without_truth(tiny_run, dest):
 
 
 def test_take_without_ground_truth_tracks_and_reports(tiny_run, tmp_path, capsys):
-    take = runner.load_take(tiny_run / "take")
+    take = takes.load_take(tiny_run / "take")
     _take_without_truth(tiny_run, tmp_path / "mytake")
     np.savetxt(tmp_path / "start.csv", take.poses[:2], delimiter=",", header=",".join(f"d{i}" for i in range(40)))
     cfg_text = ("name: own\noutput: out\ndata: {take: mytake}\nobserve: {scale: 0.5}\n"
@@ -167,10 +168,10 @@ def test_bad_init_file_is_a_one_line_error(tiny_run, tmp_path, capsys):
 def test_search_init_places_the_body_on_the_take(tiny_run):
     cfg = load_config(TINY, {"output": str(tiny_run), "tracker": {"init": "search", "particles": 48,
                                                                   "search": {"rounds": 2}}})
-    take = runner.load_take(runner.take_dir(cfg))
+    take = takes.load_take(takes.take_dir(cfg))
     res = _track(cfg, frames=4)
     assert res["frames"][0] == 1 and np.isfinite(res["estimates"]).all()
     x0 = res["init_poses"][0]
     # two cameras at 160x120: the ground position is found; the heading may not be
     assert np.linalg.norm(x0[:2] - take.poses[0, :2]) < 150.0, (x0[:2], take.poses[0, :2])
-    assert runner.tracker_stamp_part(cfg.tracker)["search"]["rounds"] == 2
+    assert artefacts.tracker_stamp_part(cfg.tracker)["search"]["rounds"] == 2

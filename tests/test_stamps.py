@@ -5,8 +5,9 @@ import json
 from pathlib import Path
 
 from fasttrack.config import load_config, to_dict
-from fasttrack.tracking.runner import Job, job_stamp
-from fasttrack.tracking.stamps import stamp, stamped_dict
+from fasttrack.experiment.artefacts import job_stamp, method_models, stamp, stamped_dict
+from fasttrack.experiment.plan import Job, method_by_name
+from fasttrack.experiment.runner import make_dynamics
 from fasttrack.vision.settings import LikelihoodSettings
 
 TINY = Path(__file__).resolve().parent.parent / "configs" / "tiny.yaml"
@@ -42,7 +43,6 @@ def test_prediction_precision_shares_the_prior_but_not_the_jobs(tmp_path):
     from fasttrack.models.params import init_params
     from fasttrack.models.settings import ModelSettings
     from fasttrack.motion.representation import Normalizer
-    from fasttrack.tracking.runner import make_dynamics, method_by_name, method_models
     f32 = load_config(TINY, {"model": {"precision": "float32"}})
     f64 = load_config(TINY, {"model": {"precision": "float64"}})
     method = method_by_name(f32, "crbm")

@@ -14,10 +14,11 @@ import pytest
 
 from fasttrack import cli
 from fasttrack.errors import InputError, RunError
-from fasttrack.tracking import sweep
+from fasttrack.experiment import sweep
 
-FAKE = "sweep_fake_runner"
 TESTS = str(Path(__file__).resolve().parent)
+sys.path.insert(0, TESTS)
+import sweep_fake_runner  # noqa: E402  (tests/ on the path, as in the workers)
 KEYS = sorted(f"{m}__C1-C2__s{s}" for m in ("baseline", "crbm") for s in (0, 1))
 
 
@@ -25,7 +26,7 @@ KEYS = sorted(f"{m}__C1-C2__s{s}" for m in ("baseline", "crbm") for s in (0, 1))
 def fake(tmp_path, monkeypatch):
     """A two-seed config under tmp_path run by the fake runner (importable in worker processes)."""
     monkeypatch.setenv("PYTHONPATH", TESTS + os.pathsep + os.environ.get("PYTHONPATH", ""))
-    monkeypatch.setattr(sweep, "RUNNER", FAKE)
+    monkeypatch.setattr(sweep, "RUNNER", sweep_fake_runner.RUNNER)
     cfg = tmp_path / "mini.yaml"
     cfg.write_text(f"name: mini\noutput: {tmp_path / 'out'}\nevaluation: {{runs: 2}}\n")
     return cfg, tmp_path / "out"
@@ -242,7 +243,8 @@ def test_ctrl_c_stops_the_workers_keeps_whole_files_and_rerun_does_the_rest(fake
     cfg, out = fake
     out.mkdir()
     (out / "slow").write_text("1.0")
-    code = (f"import sys; from fasttrack.tracking import sweep; sweep.RUNNER = {FAKE!r}\n"
+    code = ("import sys; import sweep_fake_runner; from fasttrack.experiment import sweep\n"
+            "sweep.RUNNER = sweep_fake_runner.RUNNER\n"
             f"from fasttrack import cli; sys.exit(cli.main(['sweep', {str(cfg)!r}, '--workers', '2']))")
     proc = subprocess.Popen([sys.executable, "-c", code], stderr=subprocess.PIPE, text=True,
                             preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
@@ -272,7 +274,7 @@ def _real_pipeline_config() -> Path:
     tiny = Path(__file__).resolve().parents[1] / "configs" / "tiny.yaml"
     if not tiny.is_file():
         pytest.skip("configs/tiny.yaml is not there yet")
-    for mod in ("fasttrack.tracking.runner", "fasttrack.studio.take", "fasttrack.models.io"):
+    for mod in ("fasttrack.experiment.runner", "fasttrack.studio.take", "fasttrack.models.io"):
         pytest.importorskip(mod)
     if not hasattr(pytest.importorskip("fasttrack.models.train"), "train_from_data"):
         pytest.skip("fasttrack.models.train.train_from_data is not there yet")

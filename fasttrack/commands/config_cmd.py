@@ -15,7 +15,7 @@ def resolved_models(cfg) -> str:
     """Every model method's ModelSettings after its overrides and its ``recipe`` (YAML text)."""
     import yaml
     from ..config import to_dict
-    from ..tracking.runner import model_settings
+    from ..experiment.artefacts import model_settings
     out = {m.name: to_dict(model_settings(cfg, m)) for m in cfg.methods
            if m.dynamics == "model" and m.model_file is None}
     if not out:

@@ -2,6 +2,9 @@
 from __future__ import annotations
 
 from ..config import load_config
+from ..experiment.artefacts import finished_jobs
+from ..experiment.collect import collect
+from ..experiment.plan import plan_jobs
 from .common import add_override_arguments, overrides_from
 
 HELP = "collect finished tracking runs into results.h5, report.md, plots and overlay videos"
@@ -14,7 +17,6 @@ def add_arguments(p):
 
 
 def main(args) -> int:
-    from ..tracking.runner import collect, finished_jobs, plan_jobs
     cfg = load_config(args.config, overrides_from(args))
     print(collect(cfg, finished_jobs(cfg, plan_jobs(cfg)), overlay=not args.no_overlay))
     return 0

@@ -1,7 +1,9 @@
 """``fasttrack run CONFIG``: the main job — model, video, tracking over R runs, report."""
 from __future__ import annotations
 
+from .._jit import set_threads
 from ..config import load_config
+from ..experiment.runner import run_all
 from .common import add_override_arguments, overrides_from
 
 HELP = "train or reuse the priors, render or load the video, track every method over R runs, write the report"
@@ -13,8 +15,6 @@ def add_arguments(p):
 
 
 def main(args) -> int:
-    from .._jit import set_threads
-    from ..tracking.runner import run_all
     cfg = load_config(args.config, overrides_from(args))
     set_threads(cfg.threads)
     report = run_all(cfg)

@@ -14,7 +14,8 @@ from __future__ import annotations
 
 import argparse
 
-from ..errors import RunError
+from ..errors import InputError, RunError
+from ..experiment.sweep import run_sweep
 from .common import add_override_arguments, overrides_from
 
 HELP = "run an experiment's jobs (methods x seeds x camera sets) in parallel processes and write one report"
@@ -52,11 +53,8 @@ def add_arguments(p):
 
 
 def main(args) -> int:
-    from ..tracking.sweep import run_sweep
-
     backend = args.backend or ("dask" if args.scheduler else "loky")
     if args.scheduler and backend != "dask":
-        from ..errors import InputError
         raise InputError(f"--scheduler {args.scheduler}: a scheduler address needs the dask backend; "
                          f"drop --backend {backend} or use --backend dask")
     result = run_sweep(args.config, workers=args.workers, backend=backend, scheduler=args.scheduler,

@@ -3,6 +3,10 @@ from __future__ import annotations
 
 from ..config import load_config
 from ..errors import InputError
+from ..experiment.artefacts import prepare
+from ..experiment.plan import Job, method_by_name, plan_jobs
+from ..experiment.runner import run_job
+from ..experiment.takes import rig_camera_names
 from .common import add_override_arguments, overrides_from
 
 HELP = "track one method with one seed (and a camera subset) on the config's video; writes jobs/<key>.h5"
@@ -17,12 +21,10 @@ def add_arguments(p):
 
 
 def main(args) -> int:
-    from ..tracking.runner import Job, method_by_name, plan_jobs, prepare, run_job
     cfg = load_config(args.config, overrides_from(args))
     method_by_name(cfg, args.method)
     prepare(cfg)
     cams = tuple(args.cameras) if args.cameras else plan_jobs(cfg)[0].cameras
-    from ..tracking.runner import rig_camera_names
     rig = rig_camera_names(cfg)
     for c in cams:
         if c not in rig:

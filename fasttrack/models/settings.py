@@ -35,7 +35,7 @@ of the visible–hidden products: 1.8–1.9× faster than ``float64`` with 2 thr
 ~1e-6 and only where a uniform falls within ~1e-6 of its probability (every decision equal for
 all 1000 particles of the benchmark). ``float64`` matches the NumPy reference to rounding.
 Training always runs in float64, and a trained prior does not depend on this setting (its
-stamp holds it at float64: fasttrack.tracking.runner.PREDICTION_ONLY).
+stamp holds it at float64: fasttrack.experiment.artefacts.PREDICTION_ONLY).
 
 ``kernel``: the implementation of the CD-M chain — ``fused`` (one parallel Numba kernel over the
 cases of a mini-batch) or ``blas`` (NumPy GEMMs per Gibbs step over the mini-batch, on one core).
@@ -105,7 +105,7 @@ class ModelSettings:
     start_noise: float = bounded(0.0, ge=0, doc="std of the noise on x_{t-1} that starts the chain (genmix: 0.01)")
     final_mean_field: bool = False
 
-    #: later additions, left out of artefact stamps at their defaults (fasttrack.tracking.stamps)
+    #: later additions, left out of artefact stamps at their defaults (fasttrack.experiment.artefacts)
     STAMP_OMIT_AT_DEFAULT: ClassVar[tuple[str, ...]] = ("recipe", "bias_init_scale", "start_noise",
                                                         "final_mean_field")
 

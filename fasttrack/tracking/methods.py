@@ -31,7 +31,7 @@ class MethodSpec:
     gibbs_steps: Optional[int] = None    # G; None: tracker.gibbs_steps
     fallback: Optional[float] = None     # Baseline share of the prior's proposal; None: tracker.prior_fallback
 
-    #: later additions, left out of artefact stamps at their defaults (fasttrack.tracking.stamps)
+    #: later additions, left out of artefact stamps at their defaults (fasttrack.experiment.artefacts)
     STAMP_OMIT_AT_DEFAULT: ClassVar[tuple[str, ...]] = ("fallback",)
 
     def __post_init__(self):

@@ -140,7 +140,7 @@ class TrackerSettings:
     #: body height (mm) of a take without ground truth (a studio take carries its own body)
     body_height: float = bounded(1750.0, gt=0)
 
-    #: later additions, left out of artefact stamps at their defaults (fasttrack.tracking.stamps)
+    #: later additions, left out of artefact stamps at their defaults (fasttrack.experiment.artefacts)
     STAMP_OMIT_AT_DEFAULT: ClassVar[tuple[str, ...]] = ("init", "body_height", "prior_fallback")
 
     def __post_init__(self):

@@ -17,17 +17,26 @@ cameras scaled to (Ws, Hs)).
 * :func:`observe_camera`, :func:`observe_frame` — one camera / all cameras of one frame;
 * :func:`edge_map`, :func:`truncated_distance` — the edge steps on their own;
 * :func:`background_models` — learn one model per camera from background-plate videos;
-* :class:`ObservationSequence` — per-camera videos read frame by frame, yielding observations.
+* :class:`ObservationSequence` — per-camera videos read frame by frame, yielding observations;
+* :func:`write_observations`, :class:`StoredObservations` — the observations file of an experiment.
+
+The observations file (``observations.h5``): datasets ``fg``
+(T, C, Hs, Ws) uint8 and ``edge_dt`` (T, C, Hs, Ws) float32, chunked one frame at a time (gzip 1,
+shuffle), attributes ``cameras`` (C names, rig order) and ``scale``. It is written to a temporary
+name and renamed into place.
 """
 from __future__ import annotations
 
+import time
 from pathlib import Path
 from typing import Callable, Sequence
 
 import cv2
+import h5py
 import numpy as np
 
 from ..errors import InputError
+from ..io import atomic_path
 from .background import BackgroundModel, check_settings
 from .camera import Camera
 
@@ -233,3 +242,76 @@ class ObservationSequence:
         finally:
             for cap in caps:
                 cap.release()
+
+
+# ----------------------------------------------------------------------------------------------
+# the observations file
+# ----------------------------------------------------------------------------------------------
+
+def write_observations(path, cameras: Sequence[Camera], videos: Sequence, plates: Sequence, settings,
+                       progress: Callable[[str], None] | None = None) -> Path:
+    """Background models from the ``plates``, then every frame of the ``videos`` observed into ``path``.
+
+    One video and one plate video per camera, in the order of ``cameras``; ``progress(text)``
+    gets a line every 20 frames. Returns ``path``.
+    """
+    path = Path(path)
+    cams = list(cameras)
+    models = background_models(list(plates), cams, settings)
+    seq = ObservationSequence(list(videos), models, cams, settings)
+    n = len(seq)
+    t0 = time.time()
+    with atomic_path(path) as tmp, h5py.File(tmp, "w") as f:
+        fg = dt = None
+        for t, obs in enumerate(seq):
+            if fg is None:
+                C, Hs, Ws = obs.fg.shape
+                kw = dict(chunks=(1, C, Hs, Ws), compression="gzip", compression_opts=1, shuffle=True)
+                fg = f.create_dataset("fg", (n, C, Hs, Ws), dtype=np.uint8, **kw)
+                dt = f.create_dataset("edge_dt", (n, C, Hs, Ws), dtype=np.float32, **kw)
+                f.attrs["cameras"] = [c.name for c in cams]
+                f.attrs["scale"] = float(settings.scale)
+            fg[t] = obs.fg
+            dt[t] = obs.edge_dt
+            if progress is not None and (t % 20 == 0 or t == n - 1):
+                progress(f"observations: frame {t + 1}/{n} ({(time.time() - t0) / (t + 1) * 1e3:.0f} ms/frame)")
+    return path
+
+
+class StoredObservations:
+    """FrameObservation per frame for a subset of cameras, read from an observations file.
+
+    ``cameras``: the take's cameras (full resolution); ``camera_names``: the subset, in the order
+    the tracker sees them. ``obs[t]`` is frame t; ``n_frames`` the frame count. Close it (or use
+    it as a context manager).
+    """
+
+    def __init__(self, path, cameras, camera_names: tuple[str, ...]):
+        self._cls = _frame_observation_class()
+        self.f = h5py.File(path, "r")
+        names = [str(n) for n in self.f.attrs["cameras"]]
+        missing = [c for c in camera_names if c not in names]
+        if missing:
+            self.f.close()
+            raise InputError(f"{path}: no observations for cameras {missing}; delete the file to recompute")
+        self.index = [names.index(c) for c in camera_names]
+        scale = float(self.f.attrs["scale"])
+        by_name = {c.name: c for c in cameras}
+        self.cameras = tuple(by_name[c].scaled(scale) if scale != 1.0 else by_name[c] for c in camera_names)
+        self.n_frames = self.f["fg"].shape[0]
+
+    def __getitem__(self, t: int):
+        idx = self.index
+        fg = np.ascontiguousarray(self.f["fg"][t][idx])
+        dt = np.ascontiguousarray(self.f["edge_dt"][t][idx])
+        return self._cls(fg=fg, edge_dt=dt, cameras=self.cameras)
+
+    def close(self):
+        self.f.close()
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        self.close()
+        return False

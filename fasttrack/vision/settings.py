@@ -79,7 +79,7 @@ class LikelihoodSettings:
                                                    "in pixels uses small_cone_samples points per ellipse (0: off)")
     small_cone_samples: int = bounded(4, ge=3, le=32, doc="points per end ellipse of a small cone (<= ellipse_samples)")
 
-    #: later additions, left out of artefact stamps at their defaults (fasttrack.tracking.stamps)
+    #: later additions, left out of artefact stamps at their defaults (fasttrack.experiment.artefacts)
     STAMP_OMIT_AT_DEFAULT: ClassVar[tuple[str, ...]] = ("small_cone_px", "small_cone_samples")
 
     @property

@@ -1,11 +1,14 @@
 """Run the jobs of an experiment in parallel processes and collect one report.
 
 An experiment (one config) plans jobs ``methods × seeds × camera sets`` with
-:func:`fasttrack.tracking.runner.plan_jobs`. A sweep is::
+:func:`fasttrack.experiment.plan.plan_jobs`. A sweep is::
 
     prepare(cfg)                       # once, in this process: models, take, observation cache
     run_job(cfg, job, threads)         # each missing job, in a pool of worker processes
     collect(cfg, paths)                # results.h5 + report.md + plots
+
+These come as a :class:`Runner` (default :data:`RUNNER`, the experiment layer's own functions);
+tests pass another one (module-level functions, so it pickles by reference into the workers).
 
 Workers receive only small picklable things — the config path, the resolved
 output folder and the job's fields — and re-read what ``prepare`` wrote, so no
@@ -19,14 +22,14 @@ Pools (joblib.Parallel, one task per job, finished jobs reported as they come):
   so ``workers × threads_per_worker`` threads do the work (no oversubscription).
 * ``dask``: joblib's dask backend on a ``dask.distributed`` cluster given by its
   scheduler address, where every worker thread of the cluster takes jobs (or a
-  local cluster of ``workers`` processes when no address is given). The paths in the config must be visible to every worker (a shared
-  file system). Dask's nanny already starts workers with the BLAS pools at 1;
-  each task also sets the variables before the first import of Numba and calls
+  local cluster of ``workers`` processes when no address is given). The paths in the
+  config must be visible to every worker (a shared file system). Dask's nanny already
+  starts workers with the BLAS pools at 1; each task also sets the BLAS variables and calls
   ``numba.set_num_threads(threads_per_worker)``. Start workers with one thread
   each (``dask worker ADDRESS --nthreads 1``); ``threads_per_worker`` is Numba's.
 
-Resume: a job whose file ``<output>/jobs/<key>.h5`` exists is skipped and counted
-as done. ``run_job`` writes atomically, so an interrupted sweep (Ctrl-C, a killed
+Resume: a job whose file ``<output>/jobs/<key>.h5`` is current (``job_is_current``) is
+skipped and counted as done. ``run_job`` writes atomically, so an interrupted sweep (Ctrl-C, a killed
 worker) leaves only whole job files and a rerun computes just the missing ones.
 
 A job that raises is reported (key and one-line error; the traceback goes to
@@ -38,8 +41,6 @@ from __future__ import annotations
 import dataclasses
 import fnmatch
 import glob
-import importlib
-import inspect
 import os
 import re
 import sys
@@ -47,12 +48,38 @@ import time
 import traceback
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Optional, TextIO
+from typing import Callable, Optional, TextIO
 
-from ..errors import InputError, RunError
+import joblib
+import numba
+from joblib import Parallel, delayed, parallel_config
+from joblib._parallel_backends import LokyBackend
 
-#: the module that provides plan_jobs / prepare / run_job / collect (contracts.md, "Experiment runner")
-RUNNER = "fasttrack.tracking.runner"
+from ..config import load_config
+from ..errors import FasttrackError, InputError, RunError
+from ..io import write_text
+from .artefacts import job_is_current, prepare
+from .collect import collect
+from .plan import Job, job_path, plan_jobs
+from .runner import run_job
+
+
+@dataclass(frozen=True)
+class Runner:
+    """What a sweep calls: ``plan_jobs(cfg)``, ``prepare(cfg, progress)``, ``run_job(cfg, job, threads,
+    progress)``, ``collect(cfg, paths)``, ``job_path(cfg, job)``, ``job_is_current(cfg, job)`` and the
+    ``Job`` type (rebuilt in the worker from its fields)."""
+    plan_jobs: Callable
+    prepare: Callable
+    run_job: Callable
+    collect: Callable
+    job_path: Callable
+    job_is_current: Callable
+    Job: type
+
+
+#: the experiment layer's runner
+RUNNER = Runner(plan_jobs, prepare, run_job, collect, job_path, job_is_current, Job)
 
 BACKENDS = ("loky", "dask")
 
@@ -86,16 +113,13 @@ class SweepResult:
 def limit_threads(threads: int, set_env: bool = True) -> int:
     """Pin this process: BLAS/OpenMP pools at 1 and Numba at ``threads``; return Numba's count.
 
-    The variables only act on libraries loaded after the call (``NUMBA_NUM_THREADS`` is set
-    only while Numba is not yet imported); ``numba.set_num_threads`` acts at once but cannot
-    exceed the pool size Numba started with, so the count in effect is returned.
+    The variables only act on libraries loaded after the call; ``numba.set_num_threads`` acts at
+    once but cannot exceed the pool size Numba started with (``NUMBA_NUM_THREADS`` of the worker's
+    spawn environment), so the count in effect is returned.
     """
     if set_env:
         for var in SINGLE_THREAD_VARS:
             os.environ[var] = "1"
-        if "numba" not in sys.modules:
-            os.environ["NUMBA_NUM_THREADS"] = str(threads)
-    import numba
     n = max(1, min(int(threads), numba.config.NUMBA_NUM_THREADS))
     numba.set_num_threads(n)
     return n
@@ -110,47 +134,39 @@ def _one_line(exc: BaseException) -> str:
     if len(text) > 200:  # loky's and dask's long explanations: first sentence and any exit codes
         codes = re.search(r"exit codes of the workers are (\{.*?\})", text)
         text = text.split(". ")[0] + (f" (worker exit codes {codes.group(1)})" if codes else "")
-    from ..errors import FasttrackError
     if isinstance(exc, FasttrackError):
         return text or type(exc).__name__
     return f"{type(exc).__name__}: {text}" if text else type(exc).__name__
 
 
-def _run_one(runner: str, config: str, overrides: dict, job_fields: dict, key: str, threads: int,
+def _run_one(runner: Runner, config: str, overrides: dict, job_fields: dict, key: str, threads: int,
              in_process: bool = False, verbose: bool = False) -> dict:
     """Worker task: load the config, rebuild the Job, run it. Never raises for a job's error.
 
     ``in_process``: the task runs in the sweep's own process (one worker), whose environment
-    and Numba thread count are left as they were. Unless ``verbose``, a ``run_job`` that
-    takes ``progress`` gets a silent one (the sweep prints one line per finished job).
+    and Numba thread count are left as they were. Unless ``verbose``, ``run_job`` gets a silent
+    ``progress`` (the sweep prints one line per finished job).
     """
     t0 = time.perf_counter()
     out = dict(key=key, path=None, error=None, seconds=0.0, pid=os.getpid(), threads=0)
     numba_before = None
     try:
         if in_process:
-            import numba
             numba_before = numba.get_num_threads()
         out["threads"] = limit_threads(threads, set_env=not in_process)
-        from ..config import load_config
-        mod = importlib.import_module(runner)
         cfg = load_config(config, overrides)
-        kwargs = {}
-        if not verbose and "progress" in inspect.signature(mod.run_job).parameters:
-            kwargs["progress"] = _silent
-        path = mod.run_job(cfg, mod.Job(**job_fields), threads, **kwargs)
+        kwargs = {} if verbose else {"progress": _silent}
+        path = runner.run_job(cfg, runner.Job(**job_fields), threads, **kwargs)
         out["path"] = str(path)
         (Path(overrides["output"]) / "jobs" / f"{key}.error.txt").unlink(missing_ok=True)
     except Exception as e:  # a job's failure is data; the pool goes on
         out["error"] = _one_line(e)
         try:
-            from ..io import write_text
             write_text(Path(overrides["output"]) / "jobs" / f"{key}.error.txt", traceback.format_exc())
         except Exception:
             pass
     finally:
         if numba_before is not None:
-            import numba
             numba.set_num_threads(numba_before)
     out["seconds"] = time.perf_counter() - t0
     return out
@@ -219,12 +235,6 @@ def select_jobs(jobs: list, pattern: str | None, config: str = "") -> list:
     return chosen
 
 
-def job_path(cfg, job, runner_module=None) -> Path:
-    """The file ``run_job`` writes for ``job``: ``<output>/jobs/<key>.h5`` (or the runner's own rule)."""
-    fn = getattr(runner_module, "job_path", None)
-    return Path(fn(cfg, job)) if callable(fn) else Path(cfg.output) / "jobs" / f"{job.key}.h5"
-
-
 def remove_temporaries(paths) -> int:
     """Delete the temporaries that :func:`fasttrack.io.atomic_path` left beside ``paths``; return the count.
 
@@ -248,8 +258,6 @@ def _pinned_loky_backend():
     ``inner_max_num_threads``; numpy has loaded its BLAS before a task runs, so the
     BLAS count must be right in the spawn environment.
     """
-    from joblib._parallel_backends import LokyBackend
-
     class PinnedLokyBackend(LokyBackend):
         def _prepare_worker_env(self, n_jobs):
             env = super()._prepare_worker_env(n_jobs)
@@ -263,25 +271,22 @@ def _pinned_loky_backend():
 
 def default_workers(threads_per_worker: int = 1) -> int:
     """Local cores (joblib.cpu_count, which honours affinity and cgroup quotas) over threads per worker."""
-    import joblib
     return max(1, joblib.cpu_count() // max(1, threads_per_worker))
 
 
 def run_sweep(config, *, workers: int | None = None, backend: str | None = None, scheduler: str | None = None,
               threads_per_worker: int = 1, jobs_only: str | None = None, overrides: dict | None = None,
-              runner: str | None = None, verbose: bool = False, stream: TextIO | None = None) -> SweepResult:
+              runner: Runner | None = None, verbose: bool = False, stream: TextIO | None = None) -> SweepResult:
     """prepare → run every missing job in parallel → collect; see the module docstring.
 
     ``config``: path of the YAML config (workers re-load it); ``overrides``: mapping merged
-    into it (as in :func:`fasttrack.config.load_config`); ``runner``: the module name of the
-    runner (default :data:`RUNNER`); ``verbose``: let each job print its own progress
+    into it (as in :func:`fasttrack.config.load_config`); ``runner``: the :class:`Runner`
+    (default :data:`RUNNER`); ``verbose``: let each job print its own progress
     (per-frame lines, interleaved across workers). ``scheduler`` (a Dask scheduler address)
     implies ``backend="dask"``; the default backend is ``"loky"``. Returns a :class:`SweepResult`;
     a failed job does not raise (see ``SweepResult.failed``), a pool that breaks raises
     RunError, Ctrl-C re-raises KeyboardInterrupt after a line saying what is on disk.
     """
-    from ..config import load_config
-
     runner = runner or RUNNER
     config = str(Path(config).resolve())
     if scheduler:
@@ -301,7 +306,6 @@ def run_sweep(config, *, workers: int | None = None, backend: str | None = None,
     # workers may run in another folder: pin the output folder this process resolved
     overrides = dict(overrides or {}, output=str(Path(cfg.output).resolve()))
     cfg = load_config(config, overrides)
-    mod = importlib.import_module(runner)
     stream = stream if stream is not None else sys.stderr
 
     def say(text):
@@ -309,13 +313,12 @@ def run_sweep(config, *, workers: int | None = None, backend: str | None = None,
 
     # prepare first: the plan needs the take's camera names, and prepare reuses what is fresh
     say(f"sweep: preparing {cfg.name} ...")
-    mod.prepare(cfg, progress=lambda *a, **k: say("prepare: " + " ".join(str(x) for x in a)))
-    jobs = select_jobs(list(mod.plan_jobs(cfg)), jobs_only, config)
-    paths = {j.key: job_path(cfg, j, mod) for j in jobs}
+    runner.prepare(cfg, progress=lambda *a, **k: say("prepare: " + " ".join(str(x) for x in a)))
+    jobs = select_jobs(list(runner.plan_jobs(cfg)), jobs_only, config)
+    paths = {j.key: Path(runner.job_path(cfg, j)) for j in jobs}
     if len(paths) != len(jobs):
         raise RunError(f"{config}: the runner planned two jobs with the same key; job keys must be unique")
-    current = getattr(mod, "job_is_current", None)
-    done = {j.key: (current(cfg, j) if current is not None else paths[j.key].exists()) for j in jobs}
+    done = {j.key: bool(runner.job_is_current(cfg, j)) for j in jobs}
     todo = [j for j in jobs if not done[j.key]]
     result = SweepResult(total=len(jobs), skipped=[j.key for j in jobs if done[j.key]])
 
@@ -339,14 +342,12 @@ def run_sweep(config, *, workers: int | None = None, backend: str | None = None,
 
     result.paths = [paths[j.key] for j in jobs if j.key not in result.failed and paths[j.key].exists()]
     if result.paths:
-        result.report = Path(mod.collect(cfg, result.paths))
+        result.report = Path(runner.collect(cfg, result.paths))
     return result
 
 
 def _execute(todo, config, overrides, runner, threads, backend, scheduler, n_workers, progress, result,
              paths, verbose):
-    from joblib import Parallel, delayed, parallel_config
-
     def count_done():
         return sum(p.exists() for p in paths.values())
 

@@ -1,0 +1,303 @@
+"""The artefacts of an experiment and every rule that decides whether a cached one is reused.
+
+Each artefact under ``cfg.output`` is made by one ``ensure_*`` function and reused while its
+*stamp* — a short hash of the settings that would make it now — equals the stamp stored beside it
+(``<file>.stamp``, or the ``stamp`` attribute of a job file):
+
+    artefact                     made by                stamped on
+    models/<stamp>.h5            ensure_model           ModelSettings less PREDICTION_ONLY, data.train, data.fps
+    take/ (truth.h5.stamp)       ensure_take            studio, data.test, data.join, data.blend, data.fps
+    observations.h5              ensure_observations    observe, the take's stamp (or data.take's path)
+    jobs/<key>.h5                runner.run_job         job_stamp: method, prior, tracker_stamp_part, likelihood,
+                                                        observe, the take, seeds, cameras
+
+The rules that keep old artefacts current when settings are added all live here:
+:func:`stamped_dict` leaves out, while they hold their default, the fields a settings class lists in
+its ``STAMP_OMIT_AT_DEFAULT`` (declared beside the fields, read only here); :data:`PREDICTION_ONLY`
+holds the model settings that change how a prior is used, not how it is trained;
+:func:`tracker_stamp_part` is the stamped form of ``tracker:``.
+"""
+from __future__ import annotations
+
+import dataclasses
+import hashlib
+import json
+import sys
+from dataclasses import dataclass
+from pathlib import Path
+
+import h5py
+
+from ..config import _merge, dump_config, from_dict, to_dict
+from ..errors import InputError
+from ..io import write_text
+from ..models.io import load_model
+from ..models.settings import ModelSettings
+from ..models.train import train_from_data
+from ..studio.take import render_take
+from ..tracking.initial import initial_poses_from_file, read_pose_file
+from ..tracking.methods import MethodSpec
+from ..vision.observe import write_observations
+from .plan import Job, job_path, method_by_name, methods_of
+from .takes import load_take, take_body, take_dir
+
+
+def log(msg: str) -> None:
+    """Progress on stderr (stdout stays for results)."""
+    print(msg, file=sys.stderr, flush=True)
+
+
+# ----------------------------------------------------------------------------------------------
+# stamps
+# ----------------------------------------------------------------------------------------------
+
+def stamped_dict(part):
+    """The stamped form of a settings object: its plain dict, less the fields its class lists in
+    ``STAMP_OMIT_AT_DEFAULT`` while they hold their default (settings added after stamps were
+    first written, so that artefacts made before them stay current), at every depth (settings
+    nested in lists, e.g. ``data.train`` entries). Other values pass through."""
+    if isinstance(part, (list, tuple)):
+        return [stamped_dict(v) for v in part]
+    if not (dataclasses.is_dataclass(part) and not isinstance(part, type)):
+        return to_dict(part)
+    d = {f.name: stamped_dict(getattr(part, f.name)) for f in dataclasses.fields(part)}
+    defaults = {f.name: f.default for f in dataclasses.fields(part)}
+    for name in getattr(type(part), "STAMP_OMIT_AT_DEFAULT", ()):
+        if getattr(part, name) == defaults[name]:
+            d.pop(name)
+    return d
+
+
+def stamp(*parts) -> str:
+    """sha1 (12 hex digits) of the canonical JSON of ``parts`` (settings objects or plain values,
+    in the form of :func:`stamped_dict`)."""
+    text = json.dumps([stamped_dict(p) for p in parts], sort_keys=True, default=str)
+    return hashlib.sha1(text.encode()).hexdigest()[:12]
+
+
+def read_stamp(path: Path) -> str | None:
+    """The stamp stored in ``<path>.stamp``, or None."""
+    p = Path(str(path) + ".stamp")
+    return p.read_text().strip() if p.is_file() else None
+
+
+def write_stamp(path: Path, value: str) -> None:
+    """Store ``value`` in ``<path>.stamp`` (atomically)."""
+    write_text(Path(str(path) + ".stamp"), value + "\n")
+
+
+def is_fresh(path: Path, value: str) -> bool:
+    """True iff ``path`` exists and was made by settings with stamp ``value``."""
+    return Path(path).exists() and read_stamp(path) == value
+
+
+# ----------------------------------------------------------------------------------------------
+# priors
+# ----------------------------------------------------------------------------------------------
+
+def model_settings(cfg, method: MethodSpec) -> ModelSettings:
+    """The method's ModelSettings: the config's ``model:`` section with the method's overrides."""
+    data = _merge(cfg.model.given(), dict(method.model))        # recipe resolved again after the merge
+    return from_dict(ModelSettings, data, file=str(cfg.name), keypath=f"methods[{method.name}].model")
+
+
+#: model settings that change how a trained prior is used (prediction), not how it is trained: a
+#: prior's stamp holds them at these values (their former defaults, so priors trained before stay current)
+PREDICTION_ONLY = {"precision": "float64", "start_noise": 0.0, "final_mean_field": False}
+
+
+def training_stamp(cfg, ms) -> str:
+    """Stamp of what a trained prior depends on: ModelSettings ``ms`` less PREDICTION_ONLY, the training data, fps."""
+    return stamp(dataclasses.replace(ms, **PREDICTION_ONLY), cfg.data.train, cfg.data.fps)
+
+
+def model_path(cfg, ms) -> Path:
+    """``cfg.output/models/<training stamp>.h5``."""
+    return Path(cfg.output) / "models" / f"{training_stamp(cfg, ms)}.h5"
+
+
+def ensure_model(cfg, ms, progress=log) -> Path:
+    """Train (or reuse) the prior for ModelSettings ``ms`` on ``cfg.data.train``; returns model.h5's path."""
+    path = model_path(cfg, ms)
+    st = training_stamp(cfg, ms)
+    if is_fresh(path, st):
+        progress(f"model {path.name}: reusing (K={ms.components}, order {ms.order})")
+        return path
+    progress(f"model {path.name}: training K={ms.components}, order {ms.order}, H={ms.hidden}, "
+             f"{ms.epochs} epochs")
+    train_from_data(cfg, ms, path, progress=progress)
+    write_stamp(path, st)
+    return path
+
+
+def lower_settings(cfg, method: MethodSpec, ms: ModelSettings | None = None) -> ModelSettings:
+    """The first-order prior that grows the history of an order-N method at start-up."""
+    return dataclasses.replace(ms if ms is not None else model_settings(cfg, MethodSpec(method.name)), order=1)
+
+
+def method_models(cfg, method: MethodSpec) -> tuple[Path | None, Path | None]:
+    """(model path, lower-order model path or None) for a model method; (None, None) for the baseline."""
+    if method.dynamics == "baseline":
+        return None, None
+    if method.model_file is not None:
+        if not Path(method.model_file).is_file():
+            raise InputError(f"{cfg.name}: methods[{method.name}].model_file: {method.model_file} does not exist")
+        order = load_model(method.model_file).order
+        lower = model_path(cfg, lower_settings(cfg, method)) if order > 1 else None
+        return Path(method.model_file), lower
+    ms = model_settings(cfg, method)
+    lower = model_path(cfg, lower_settings(cfg, method, ms)) if ms.order > 1 else None
+    return model_path(cfg, ms), lower
+
+
+# ----------------------------------------------------------------------------------------------
+# take and observations
+# ----------------------------------------------------------------------------------------------
+
+def take_stamp(cfg) -> str:
+    """Stamp of a studio take: the studio settings and the test motion."""
+    return stamp(cfg.studio, cfg.data.test, getattr(cfg.data, "join", None), cfg.data.blend, cfg.data.fps)
+
+
+def ensure_take(cfg, progress=log) -> Path:
+    """Render (or reuse) the studio take; check a ``data.take`` folder. Returns the folder."""
+    folder = take_dir(cfg)
+    if getattr(cfg.data, "take", None):
+        if not (folder / "rig.json").is_file():
+            raise InputError(f"{cfg.name}: data.take: {folder} is not a take folder (no rig.json); "
+                             f"render one with fasttrack render or lay out video/, background/, calibration/")
+        return folder
+    st = take_stamp(cfg)
+    if is_fresh(folder / "truth.h5", st):
+        progress(f"take {folder}: reusing")
+        return folder
+    progress(f"take {folder}: rendering")
+    render_take(cfg, folder, progress=progress)
+    write_stamp(folder / "truth.h5", st)
+    return folder
+
+
+def observations_path(cfg) -> Path:
+    """``cfg.output/observations.h5``."""
+    return Path(cfg.output) / "observations.h5"
+
+
+def observations_stamp(cfg) -> str:
+    """Stamp of observations.h5: the observe settings and the take (its stamp, or data.take's path)."""
+    return stamp(cfg.observe, take_stamp(cfg) if not getattr(cfg.data, "take", None) else str(take_dir(cfg)))
+
+
+def ensure_observations(cfg, progress=log) -> Path:
+    """Compute (or reuse) observations.h5 from the take's video and plates."""
+    path = observations_path(cfg)
+    st = observations_stamp(cfg)
+    if is_fresh(path, st):
+        progress(f"observations {path.name}: reusing")
+        return path
+    take = load_take(take_dir(cfg))
+    write_observations(path, take.cameras, [take.videos[c.name] for c in take.cameras],
+                       [take.plates[c.name] for c in take.cameras], cfg.observe, progress)
+    write_stamp(path, st)
+    return path
+
+
+def check_init(cfg) -> None:
+    """Fail early (one-line InputError) when ``tracker.init`` cannot start a track on this take."""
+    init = cfg.tracker.init
+    if init == "search":
+        return
+    take = load_take(take_dir(cfg))
+    if init == "truth":
+        if take.poses is None:
+            raise InputError(f"{cfg.name}: tracker.init: truth, but the take {take_dir(cfg)} has no ground-truth "
+                             f"poses (no truth.h5); set tracker.init to a file of initial poses or to search")
+        return
+    initial_poses_from_file(init, take_body(cfg, take))
+
+
+@dataclass
+class Prepared:
+    """What :func:`prepare` made: the take folder, observations.h5, and each method's prior files."""
+    take: Path
+    observations: Path
+    models: dict          # method name → (model path | None, lower path | None)
+
+
+def prepare(cfg, progress=log) -> Prepared:
+    """Everything jobs need, written under ``cfg.output``; idempotent (stamps decide reuse)."""
+    Path(cfg.output).mkdir(parents=True, exist_ok=True)
+    write_text(Path(cfg.output) / "config.yaml", dump_config(cfg))
+    if cfg.tracker.init not in ("truth", "search"):          # a missing or malformed file fails before any work
+        read_pose_file(cfg.tracker.init)
+    folder = ensure_take(cfg, progress)
+    check_init(cfg)
+    obs = ensure_observations(cfg, progress)
+    models = {}
+    for m in methods_of(cfg):
+        path, lower = method_models(cfg, m)
+        if m.dynamics == "model" and m.model_file is None:
+            ms = model_settings(cfg, m)
+            ensure_model(cfg, ms, progress)
+            if lower is not None:
+                ensure_model(cfg, lower_settings(cfg, m, ms), progress)
+        elif lower is not None:
+            ensure_model(cfg, lower_settings(cfg, m), progress)
+        models[m.name] = (path, lower)
+    return Prepared(folder, obs, models)
+
+
+# ----------------------------------------------------------------------------------------------
+# jobs
+# ----------------------------------------------------------------------------------------------
+
+def _file_sha1(path: Path) -> str | None:
+    try:
+        return hashlib.sha1(Path(path).read_bytes()).hexdigest()[:12]
+    except OSError:
+        return None
+
+
+def tracker_stamp_part(tracker) -> dict:
+    """The ``tracker:`` settings as stamped: ``init``, ``search`` and ``body_height`` are left out at
+    their defaults (so jobs made before those keys existed stay current); an init file is stamped
+    by its path and content; ``methods`` only selects which jobs run and changes no job's result,
+    so it is stamped as empty (restricting a config to some methods must not make the jobs of the
+    full config stale)."""
+    d = stamped_dict(tracker)            # init "truth" and body_height at its default are left out
+    d["methods"] = []
+    if tracker.init not in ("truth", "search"):
+        d["init"] = {"file": str(tracker.init), "sha1": _file_sha1(Path(tracker.init))}
+    if tracker.init != "search":
+        d.pop("search")
+    return d
+
+
+def job_stamp(cfg, job: Job) -> str:
+    """Stamp of everything a job's result depends on (method, prior, tracker, likelihood, observations, take)."""
+    method = method_by_name(cfg, job.method)
+    ms = model_settings(cfg, method) if method.dynamics == "model" and method.model_file is None else None
+    take = take_stamp(cfg) if not getattr(cfg.data, "take", None) else str(cfg.data.take)
+    parts = [method, ms, cfg.data.train if ms is not None else None, tracker_stamp_part(cfg.tracker),
+             cfg.likelihood, cfg.observe, take, cfg.seed, job.seed, job.cameras]
+    if method.dynamics == "model" and method.model_file is not None:
+        mf = model_settings(cfg, method)
+        extra = {k: getattr(mf, k) for k in PREDICTION_ONLY if getattr(mf, k) != PREDICTION_ONLY[k]}
+        parts.append({"precision": mf.precision, **{k: v for k, v in extra.items() if k != "precision"}})
+    return stamp(*parts)
+
+
+def job_is_current(cfg, job: Job) -> bool:
+    """True iff the job's file exists and was made with the settings the config gives now."""
+    path = job_path(cfg, job)
+    if not path.exists():
+        return False
+    try:
+        with h5py.File(path, "r") as f:
+            return f.attrs.get("stamp") == job_stamp(cfg, job)
+    except OSError:
+        return False
+
+
+def finished_jobs(cfg, jobs) -> list[Path]:
+    """Job files made with the current settings (stale ones are left out, and rerun by run/sweep)."""
+    return [job_path(cfg, j) for j in jobs if job_is_current(cfg, j)]

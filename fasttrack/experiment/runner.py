@@ -1,0 +1,243 @@
+"""One job: a method tracked with one seed on one camera set, written to ``jobs/<key>.h5``.
+
+:func:`track` wires the stages — the method's dynamics (:func:`make_dynamics`), the pose
+likelihood bound to each frame's observations, the filter — and times dynamics and likelihood
+around the filter's calls (:class:`Stopwatch`); :func:`run_job` adds the marker errors and writes
+the job file; :func:`run_all` is ``fasttrack run``: prepare → every job → collect.
+
+A track starts from ``tracker.init`` (:func:`initial_poses`): the first two ground-truth poses
+(the paper's start), a file of initial poses, or the automatic ``search`` on frame 0
+(fasttrack.tracking.initial). A take without ``truth.h5`` is tracked from a file or ``search``;
+its job carries estimates and ESS, and says that the errors were skipped.
+"""
+from __future__ import annotations
+
+import dataclasses
+import time
+from pathlib import Path
+
+import h5py
+import numpy as np
+
+from .. import __version__
+from .._jit import set_threads
+from ..body.kinematics import pose_markers
+from ..config import dump_config
+from ..errors import InputError
+from ..evaluation.metrics import marker_errors
+from ..io import atomic_path
+from ..models.io import load_model
+from ..tracking.dynamics import BaselineDynamics
+from ..tracking.filters import make_filter, run_filter, weighted_counts
+from ..tracking.initial import INIT_FRAMES, initial_poses_from_file, search_initial_pose
+from ..tracking.methods import MethodSpec
+from ..tracking.prior_dynamics import PriorDynamics
+from ..tracking.scoring import PoseLikelihood
+from ..vision.observe import StoredObservations
+from . import artefacts
+from .artefacts import (PREDICTION_ONLY, job_is_current, job_stamp, log, method_models, model_settings,
+                        observations_path)
+from .collect import JOB_FORMAT, collect
+from .plan import Job, job_path, method_by_name, plan_jobs
+from .takes import has_truth, load_take, take_body, take_dir
+
+#: the second seed word of the generator of ``init: search`` (independent of every job's stream)
+SEARCH_STREAM = 0x5EA4C4
+
+
+# ----------------------------------------------------------------------------------------------
+# dynamics and stopwatch
+# ----------------------------------------------------------------------------------------------
+
+def make_dynamics(cfg, method: MethodSpec, models: tuple):
+    """The method's dynamics: Baseline diffusion, or the learned prior of ``models`` = (path, lower path)."""
+    if method.dynamics == "baseline":
+        return BaselineDynamics(cfg.tracker.diffusion.std())
+    path, lower = models
+    # how to predict (PREDICTION_ONLY: precision, start noise, final pass) is the config's, whatever
+    # the stored prior was trained with
+    ms = model_settings(cfg, method)
+    how = {k: getattr(ms, k) for k in PREDICTION_ONLY}
+    model = load_model(path)
+    model.settings = dataclasses.replace(model.settings, **how)
+    low = load_model(lower) if lower is not None else None
+    if low is not None:
+        low.settings = dataclasses.replace(low.settings, **how)
+    G = method.gibbs_steps if method.gibbs_steps is not None else cfg.tracker.gibbs_steps
+    tau = method.tau if method.tau is not None else cfg.tracker.tau
+    share = method.fallback if method.fallback is not None else cfg.tracker.prior_fallback
+    return PriorDynamics(model, cfg.tracker.prior_diffusion.std(), G, tau, low,
+                         fallback_share=share, fallback_std=cfg.tracker.diffusion.std())
+
+
+class Timer:
+    """Accumulated seconds per stage name."""
+
+    def __init__(self):
+        self.seconds: dict[str, float] = {}
+
+    def wrap(self, name, fn):
+        def timed(*a, **k):
+            t0 = time.perf_counter()
+            try:
+                return fn(*a, **k)
+            finally:
+                self.seconds[name] = self.seconds.get(name, 0.0) + time.perf_counter() - t0
+        return timed
+
+
+class TimedDynamics:
+    """A dynamics whose propagate/diffuse time is accumulated under 'predict'."""
+
+    def __init__(self, dyn, timer: Timer):
+        self.dyn = dyn
+        self.init = dyn.init
+        self.propagate = timer.wrap("predict", dyn.propagate)
+        self.diffuse = timer.wrap("predict", dyn.diffuse)
+        self.components = getattr(dyn, "components", 1)
+
+
+# ----------------------------------------------------------------------------------------------
+# one track
+# ----------------------------------------------------------------------------------------------
+
+def initial_poses(cfg, observations, truth_poses, body) -> tuple[np.ndarray, str]:
+    """(poses0 (n0, 40), description) of ``tracker.init``; frames 0..n0−1 are given, n0.. are tracked.
+
+    ``truth``: the first two ground-truth poses (paper §6); a file: its first two rows (or one);
+    ``search``: the automatic start on frame 0 (fasttrack.tracking.initial), seeded by ``cfg.seed``
+    alone, so that every run of a config starts from the same pose.
+    """
+    init = cfg.tracker.init
+    if init == "truth":
+        if truth_poses is None:
+            raise InputError(f"{cfg.name}: tracker.init: truth, but the take has no ground-truth poses "
+                             f"(no truth.h5); set tracker.init to a file of initial poses or to search")
+        return np.ascontiguousarray(truth_poses[:INIT_FRAMES], dtype=np.float64), "ground truth, frames 0-1"
+    if init == "search":
+        obs0 = observations[0]
+        lik = PoseLikelihood(body, cfg.likelihood)
+        rng = np.random.default_rng([int(cfg.seed), SEARCH_STREAM])
+        s = cfg.tracker.search
+        x = search_initial_pose(obs0, body, lik.bind(obs0), s, cfg.tracker.particles, rng,
+                                cfg.tracker.annealing.survival, cfg.tracker.annealing.shrink)
+        return x[None], f"automatic search on frame 0 ({s.headings} headings, {s.layers} annealed layers)"
+    x = initial_poses_from_file(init, body)
+    return x, f"file {init}, frames 0-{x.shape[0] - 1}" if x.shape[0] > 1 else f"file {init}, frame 0"
+
+
+def track(cfg, method: MethodSpec, models: tuple, observations: StoredObservations, truth_poses: np.ndarray | None,
+          body, seed: int, frames: int | None = None, progress=None, init_poses: np.ndarray | None = None):
+    """Track frames n0 … T−1 from the initial poses of frames 0 … n0−1.
+
+    ``init_poses`` (n0, 40), or those of ``tracker.init`` (:func:`initial_poses`; by default the
+    first two true poses, paper §6 "Initialization"). ``truth_poses`` may be None (a take without
+    ground truth). Returns a dict of per-frame arrays (estimates (T',40), ess, posterior (T',K),
+    frame index, the initial poses) and the stage timings.
+    """
+    timer = Timer()
+    dyn = make_dynamics(cfg, method, models)
+    K = int(getattr(dyn, "components", 1))
+    tdyn = TimedDynamics(dyn, timer)
+    tracker = cfg.tracker if method.filter is None else dataclasses.replace(cfg.tracker, filter=method.filter)
+    filt = make_filter(tracker, tdyn)
+    T = observations.n_frames if truth_poses is None else min(observations.n_frames, truth_poses.shape[0])
+    if frames is not None:
+        T = min(T, int(frames))
+    init_text = "given"
+    if init_poses is None:
+        init_poses, init_text = initial_poses(cfg, observations, truth_poses, body)
+    init_poses = np.atleast_2d(np.asarray(init_poses, dtype=np.float64))
+    n0 = init_poses.shape[0]
+    if T < n0 + 1:
+        raise InputError(f"{cfg.name}: the take has {T} frames; tracking from {n0} initial frame(s) needs at "
+                         f"least {n0 + 1}")
+    lik = PoseLikelihood(body, cfg.likelihood)
+
+    def loglik_at(t):
+        return lik.bind(observations[t])
+
+    frames_idx = np.arange(n0, T)
+    posterior = np.zeros((len(frames_idx), K))
+    t_start = time.perf_counter()
+
+    def on_frame(i, s):
+        if "component" in s.weighted.state:
+            posterior[i] = weighted_counts(s.weighted.state["component"], s.weighted.weights.W, K)
+        else:
+            posterior[i, 0] = 1.0
+        if progress is not None and (i % 10 == 0 or i == len(frames_idx) - 1):
+            el = time.perf_counter() - t_start
+            progress(i + 1, len(frames_idx), el)
+
+    rng = np.random.default_rng([int(cfg.seed), int(seed)])
+    res = run_filter(filt, init_poses, cfg.tracker.particles, (loglik_at(t) for t in frames_idx), rng,
+                     on_frame=on_frame)
+    total = time.perf_counter() - t_start
+    timer.seconds["total"] = total
+    timer.seconds["kinematics"] = lik.seconds["kinematics"]
+    timer.seconds["likelihood"] = lik.seconds["kinematics"] + lik.seconds["likelihood"]
+    timer.seconds["resample_other"] = total - timer.seconds.get("predict", 0) - timer.seconds["likelihood"]
+    return dict(frames=frames_idx, estimates=res.estimates, ess=res.ess, posterior=posterior,
+                degenerate=res.degenerate, init_poses=init_poses, init=init_text), timer.seconds
+
+
+# ----------------------------------------------------------------------------------------------
+# one job, all jobs
+# ----------------------------------------------------------------------------------------------
+
+def run_job(cfg, job: Job, threads: int = 0, progress=log) -> Path:
+    """Track one job and write ``jobs/<key>.h5`` atomically (skipped if it is current)."""
+    out = job_path(cfg, job)
+    if job_is_current(cfg, job):
+        return out
+    set_threads(threads or cfg.tracker.threads or cfg.threads)
+    method = method_by_name(cfg, job.method)
+    take = load_take(take_dir(cfg))
+    body = take_body(cfg, take)
+    models = method_models(cfg, method)
+    obs = StoredObservations(observations_path(cfg), take.cameras, job.cameras)
+    try:
+        def prog(done, total, el):
+            progress(f"  {job.key}: frame {done}/{total}  {el / done * 1e3:.0f} ms/frame  "
+                     f"eta {el / done * (total - done):.0f} s")
+        result, seconds = track(cfg, method, models, obs, take.poses, body, job.seed, cfg.tracker.frames, prog)
+    finally:
+        obs.close()
+    est_markers = pose_markers(result["estimates"], body)
+    merr = None
+    if has_truth(take):
+        merr = marker_errors(est_markers, take.markers[result["frames"]])
+    init_text = result.pop("init")
+    with atomic_path(out) as tmp, h5py.File(tmp, "w") as f:
+        for k, v in result.items():
+            f[k] = v
+        f["markers"] = est_markers
+        if merr is not None:
+            f["marker_errors"] = merr
+            f["errors"] = merr.mean(axis=1)
+        for k, v in seconds.items():
+            f.attrs[f"seconds_{k}"] = v
+        f.attrs.update(method=job.method, seed=job.seed, cameras=list(job.cameras), key=job.key,
+                       format=JOB_FORMAT, version=__version__, particles=cfg.tracker.particles,
+                       stamp=job_stamp(cfg, job), has_truth=merr is not None, init=init_text,
+                       config=dump_config(cfg))
+    if merr is not None:
+        progress(f"  {job.key}: mean error {merr.mean():.1f} mm, {seconds['total']:.1f} s")
+    else:
+        progress(f"  {job.key}: no ground truth (errors skipped), mean ESS {np.mean(result['ess']):.0f}, "
+                 f"{seconds['total']:.1f} s")
+    return out
+
+
+def run_all(cfg, progress=log) -> Path:
+    """prepare → every job in turn → collect (the ``fasttrack run`` job). Ctrl-C keeps finished jobs."""
+    artefacts.prepare(cfg, progress)
+    jobs = plan_jobs(cfg)
+    t0 = time.time()
+    for i, job in enumerate(jobs):
+        progress(f"job {i + 1}/{len(jobs)}: {job.key}")
+        run_job(cfg, job, progress=progress)
+        el = time.time() - t0
+        progress(f"job {i + 1}/{len(jobs)} done; elapsed {el:.0f} s, eta {el / (i + 1) * (len(jobs) - i - 1):.0f} s")
+    return collect(cfg, artefacts.finished_jobs(cfg, jobs), progress)
