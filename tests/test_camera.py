@@ -11,7 +11,8 @@ import pytest
 from fasttrack.errors import InputError
 from fasttrack.vision.calibration import (cal_text, read_cal, read_camera, write_cal, write_camera,
                                           write_camera_json, write_camera_yaml)
-from fasttrack.vision.camera import Camera, look_at, rodrigues, rotation_vector
+from fasttrack.vision.camera import (UNDISTORT_TOL, Camera, distort, distort_normalized, look_at, pixel_rays,
+                                    rodrigues, rotation_vector, undistort, undistort_normalized)
 from fasttrack.vision.project import pack_camera, project_points
 
 
@@ -220,3 +221,89 @@ def test_json_errors_name_file_and_line(tmp_path):
         read_camera(path)
     with pytest.raises(InputError, match="unknown calibration format"):
         read_camera(tmp_path / "c.txt")
+
+
+# ----------------------------------------------------------------------------------------------
+# distortion and its inverse (the contract of fasttrack.vision.camera)
+# ----------------------------------------------------------------------------------------------
+
+#: a barrel lens far stronger than any preset (k1 −0.19 at most), still one-to-one over the image
+STRONG_KC = np.array([-0.42, 0.21, 0.004, -0.003, -0.02])
+
+
+def _lens_cameras():
+    base = look_at("L", (0.0, -4000.0, 1500.0), (0.0, 0.0, 900.0), width=320, height=240, focal=300.0)
+    mild = replace(base, name="mild", kc=np.array([-0.17, 0.06, 0.0008, -0.0006, 0.0]), alpha=0.003)
+    strong = replace(base, name="strong", kc=STRONG_KC, alpha=-0.002, fc=np.array([300.0, 303.0]))
+    return mild, strong
+
+
+def _pixel_grid(cam, step=1):
+    v, u = np.mgrid[0:cam.height:step, 0:cam.width:step].astype(np.float64)
+    # the image's outer edges too (pixel edges at -0.5 and W - 0.5, H - 0.5)
+    u = np.concatenate([u.ravel(), np.full(cam.height, -0.5), np.full(cam.height, cam.width - 0.5)])
+    v = np.concatenate([v.ravel(), np.arange(cam.height), np.arange(cam.height)])
+    return u, v
+
+
+@pytest.mark.parametrize("which", [0, 1])
+def test_undistort_inverts_distort_over_the_whole_image(which):
+    cam = _lens_cameras()[which]
+    u, v = _pixel_grid(cam)
+    x, y = undistort(cam, u, v)
+    xd, yd = distort_normalized(cam.kc, x, y)
+    # back to pixels with the camera's own intrinsics: the round trip is exact to 1e-9 px
+    uu = cam.fc[0] * (xd + cam.alpha * yd) + cam.cc[0]
+    vv = cam.fc[1] * yd + cam.cc[1]
+    assert np.abs(uu - u).max() < 1e-9 and np.abs(vv - v).max() < 1e-9
+    # and the other way: undistort(distort(x)) == x for points spread over the image
+    xs, ys = x[::37], y[::37]
+    x2, y2, ok = undistort_normalized(cam.kc, *distort_normalized(cam.kc, xs, ys))
+    assert ok.all()
+    assert np.abs(x2 - xs).max() * cam.fc[0] < 1e-9 and np.abs(y2 - ys).max() * cam.fc[1] < 1e-9
+    # the inverse is not the identity: the lens moves the corners by pixels
+    assert np.abs((x - (u - cam.cc[0]) / cam.fc[0]) * cam.fc[0]).max() > (20.0 if which else 5.0)
+
+
+def test_distort_kernel_and_numpy_forms_agree_bit_for_bit():
+    rng = np.random.default_rng(5)
+    x, y = rng.uniform(-0.6, 0.6, (2, 50))
+    xa, ya = distort_normalized(STRONG_KC, x, y)
+    for i in range(50):
+        assert distort(x[i], y[i], *STRONG_KC) == (xa[i], ya[i])      # the @njit helper the kernels inline
+    cam = _lens_cameras()[1]
+    X = points_in_view(rng, 100)
+    uv, _ = project_points(cam, X)        # (R X + T and 1/z are summed in another order: not bit-equal)
+    assert np.abs(uv - cam.project(X)).max() < 1e-9
+
+
+def test_an_inverse_that_does_not_converge_is_flagged_and_one_line_error():
+    cam = replace(_lens_cameras()[0], name="fold", kc=np.array([-2.5, 0.0, 0.0, 0.0, 0.0]))
+    u, v = _pixel_grid(cam, step=8)
+    yd = (v - cam.cc[1]) / cam.fc[1]
+    xd = (u - cam.cc[0]) / cam.fc[0] - cam.alpha * yd
+    _, _, ok = undistort_normalized(cam.kc, xd, yd)
+    assert not ok.all() and ok.any()                                 # the centre inverts, the corners do not
+    centre = np.hypot(xd, yd) < 0.1
+    assert ok[centre].all()
+    with pytest.raises(InputError, match=r"camera fold: lens distortion .* cannot be inverted at pixel") as e:
+        undistort(cam, u, v)
+    assert "\n" not in str(e.value) and f"> {UNDISTORT_TOL:g}" in str(e.value)
+    x, y = undistort(cam, cam.cc[0], cam.cc[1])                       # a converging point is no error
+    assert abs(x) < 1e-12 and abs(y) < 1e-12
+
+
+@pytest.mark.parametrize("which", [0, 1])
+def test_pixel_rays_pass_through_the_points_they_image(which):
+    cam = _lens_cameras()[which]
+    u, v = _pixel_grid(cam, step=9)
+    o, d = pixel_rays(cam, u, v)
+    assert d.shape == u.shape + (3,) and np.array_equal(o, cam.center)
+    assert np.abs(np.linalg.norm(d, axis=-1) - 1.0).max() < 1e-12
+    for s in (300.0, 4000.0, 20000.0):                               # every depth along the ray
+        uv = cam.project(o + s * d)
+        assert np.abs(uv[..., 0] - u).max() < 1e-9 and np.abs(uv[..., 1] - v).max() < 1e-9
+        assert (cam.to_camera(o + s * d)[..., 2] > 0).all()          # in front of the camera
+    # scalar pixels give one ray (3,), the same as in a batch
+    o1, d1 = pixel_rays(cam, u[5], v[5])
+    assert d1.shape == (3,) and np.allclose(d1, d[5], rtol=0, atol=1e-15)

@@ -370,7 +370,8 @@ def test_pose_likelihood_equals_fk_cones_validity_then_the_image_likelihood():
     from fasttrack.body.model import body_from_lengths, rest_pose
     from fasttrack.tracking.scoring import PoseLikelihood
     from fasttrack.vision.camera import look_at
-    from fasttrack.vision.likelihood import log_likelihood, pose_log_likelihood
+    from fasttrack.bench.track import TwoPassLikelihood
+    from fasttrack.vision.likelihood import log_likelihood
     from fasttrack.vision.naive import make_synthetic_observation
     from fasttrack.vision.settings import LikelihoodSettings
     body = body_from_lengths(1750.0)
@@ -383,11 +384,10 @@ def test_pose_likelihood_equals_fk_cones_validity_then_the_image_likelihood():
     c = cones(R, t, body)
     want = log_likelihood(c, body.radii, validity(poses, body, c), obs, st)       # three separate kernels
     assert np.isfinite(want).any() and not np.isfinite(want).all()
-    np.testing.assert_array_equal(pose_log_likelihood(poses, body, obs, st), want)
     lik = PoseLikelihood(body, st)                                                # one fused kernel
     np.testing.assert_array_equal(lik.bind(obs)(poses), want)
     assert lik.calls == 1 and lik.seconds["kinematics"] == 0 and lik.seconds["likelihood"] > 0
-    two = PoseLikelihood(body, st, fused=False)                                   # FK pass, then the image kernel
+    two = TwoPassLikelihood(body, st)                                             # FK pass, then the image kernel
     np.testing.assert_array_equal(two.bind(obs)(poses), want)
     assert two.seconds["kinematics"] > 0 and two.seconds["likelihood"] > 0
 

@@ -8,10 +8,10 @@ from fasttrack.body.model import DOF_INDEX, ROOT_YAW, body_from_lengths, rest_po
 from fasttrack.config import load_config
 from fasttrack.errors import InputError
 from fasttrack.tracking.initial import (INIT_FRAMES, check_initial_poses, foreground_point, heading_poses,
-                                        initial_poses_from_file, pixel_ray, read_pose_file, search_initial_pose)
+                                        initial_poses_from_file, read_pose_file, search_initial_pose)
 from fasttrack.tracking.scoring import PoseLikelihood
 from fasttrack.tracking.settings import SearchSettings, TrackerSettings
-from fasttrack.vision.camera import Camera, look_at
+from fasttrack.vision.camera import Camera, look_at, pixel_rays
 from fasttrack.vision.naive import make_synthetic_observation
 from fasttrack.vision.settings import LikelihoodSettings
 
@@ -117,15 +117,15 @@ def test_init_setting_resolves_relative_to_the_config(tmp_path):
 # the automatic start
 # ----------------------------------------------------------------------------------------------
 
-def test_pixel_ray_inverts_the_projection_with_distortion_and_skew():
+def test_the_start_rays_invert_the_projection_with_distortion_and_skew():
     cam = look_at("D", (2500, -1800, 1600), (0, 0, 900), focal=650.0)
     cam = Camera(cam.name, cam.width, cam.height, cam.fc, cam.cc, cam.R, cam.T,
                  kc=np.array([-0.2, 0.05, 0.001, -0.002, 0.01]), alpha=0.002)
     rng = np.random.default_rng(0)
     X = rng.uniform([-800, -800, 0], [800, 800, 1800], (20, 3))
     for p, (u, v) in zip(X, cam.project(X)):
-        o, d = pixel_ray(cam, u, v)
-        assert abs(np.linalg.norm(d) - 1) < 1e-12
+        o, d = pixel_rays(cam, u, v)                           # what foreground_point casts
+        assert d.shape == (3,) and abs(np.linalg.norm(d) - 1) < 1e-12
         off = (p - o) - ((p - o) @ d) * d                      # distance of p from the ray
         assert np.linalg.norm(off) < 1e-6 * np.linalg.norm(p - o)
 

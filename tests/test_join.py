@@ -100,7 +100,8 @@ def test_three_parts(walk_jog):
 
 def test_joined_take_renders(tmp_path):
     from fasttrack.config import load_config
-    from fasttrack.studio.take import load_take_folder, render_take
+    from fasttrack.studio.take import render_take
+    from fasttrack.take import read_take
     text = f"""
 name: join_tiny
 output: {tmp_path / 'run'}
@@ -126,7 +127,7 @@ studio:
     cfg = load_config(cfg_path)
     take = render_take(cfg, tmp_path / "take")
     assert take.n_frames == 9
-    back = load_take_folder(tmp_path / "take")
+    back = read_take(tmp_path / "take", need_truth=True)
     assert back.synthetic is True
     assert back.segments == (("walk", 0, 5), ("jog", 5, 9))
     assert back.info["synthetic"] is True and back.info["segments"] == [["walk", 0, 5], ["jog", 5, 9]]

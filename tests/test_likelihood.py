@@ -150,3 +150,38 @@ def test_observation_and_input_errors(obs):
     bad[1, 4, 0, 2] = np.nan                                 # a NaN pose not flagged invalid
     logp = log_likelihood(bad, BODY.radii, None, obs, SETTINGS)
     assert np.isfinite(logp[0]) and logp[1] == -np.inf
+
+
+def test_kernels_take_their_inputs_as_named_tuples_and_match_the_reference(obs):
+    # the two likelihood kernels called directly with their NamedTuple inputs, against the NumPy reference
+    import fasttrack.kernels as kernels
+    from fasttrack.body.kinematics import pose_cones_validity
+    from fasttrack.tracking.scoring import BodyTables, body_tables, pose_likelihood_kernel
+    from fasttrack.vision.likelihood import KernelInputs, kernel_inputs, likelihood_kernel
+    assert kernels.likelihood_kernel is likelihood_kernel and kernels.pose_likelihood_kernel is pose_likelihood_kernel
+    rng = np.random.default_rng(11)
+    poses = perturbed(rng, 20, scale=2.0)
+    poses[3, 0] = np.nan
+    cones, valid = pose_cones_validity(poses, BODY)
+    assert valid.any() and not valid.all()
+    st = replace(SETTINGS, silhouette=0.3, bidirectional=1.0, edge=0.7)
+    inp = kernel_inputs(obs, st, need_sil=True, need_edge=True)
+    assert isinstance(inp, KernelInputs) and inp.need_sil and inp.need_edge and inp.cams.shape[0] == 4
+    ref_logp, ref_E = naive.likelihood_reference(cones, BODY.radii, valid, obs, st)
+    E = np.empty((20, 4, 3))
+    logp = np.empty(20)
+    likelihood_kernel(cones, np.ascontiguousarray(BODY.radii), valid, inp, E, logp)
+    np.testing.assert_array_equal(E, ref_E)
+    np.testing.assert_array_equal(logp, ref_logp)
+    tables = body_tables(BODY)
+    assert isinstance(tables, BodyTables) and np.array_equal(tables.radii, BODY.radii)
+    v2, E2, logp2 = np.empty(20, dtype=bool), np.empty((20, 4, 3)), np.empty(20)
+    pose_likelihood_kernel(np.ascontiguousarray(poses), tables, inp, v2, E2, logp2)
+    np.testing.assert_array_equal(v2, valid)
+    np.testing.assert_array_equal(E2, ref_E)
+    np.testing.assert_array_equal(logp2, ref_logp)
+    # need_edge off: E_edge is not computed (1), the silhouette terms are unchanged
+    off = inp._replace(need_edge=False)
+    likelihood_kernel(cones, np.ascontiguousarray(BODY.radii), valid, off, E, logp)
+    np.testing.assert_array_equal(E[valid, :, :2], ref_E[valid, :, :2])
+    assert (E[valid, :, 2] == 1.0).all() and not (ref_E[valid, :, 2] == 1.0).all()

@@ -15,9 +15,11 @@ from fasttrack.errors import InputError
 from fasttrack.studio import render as rd
 from fasttrack.studio.actor import (KIND_CAPSULE, bone_kind, build_actor, capsules, demo_walk, ellipsoids,
                                     skeleton_segments)
-from fasttrack.studio.rig import Rig, humaneva_rig, load_rig, preset, read_rig_file, resize_camera
+from fasttrack.studio.rig import humaneva_rig, load_rig, preset
+from fasttrack.take.rig import Rig, read_rig_file, resize_camera
 from fasttrack.studio.settings import StudioSettings
-from fasttrack.studio.take import Truth, load_take_folder, read_video, write_take
+from fasttrack.studio.take import write_take
+from fasttrack.take import Truth, read_take, read_video
 from fasttrack.vision.camera import look_at
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -454,7 +456,7 @@ def test_take_folder_round_trip(tmp_path):
     sol = build_actor(sk, R, t, st.clothing)
     rig = dataclasses.replace(small_rig(("BW1", "C1"), 80, 60), fps=30.0)
     take = write_take(tmp_path / "take", rig, st, sol, truth)
-    back = load_take_folder(tmp_path / "take")
+    back = read_take(tmp_path / "take", need_truth=True)
     assert back.names == ("BW1", "C1") and back.fps == 30.0 and back.n_frames == n
     for c0, c1 in zip(rig.cameras, back.cameras):
         assert c0.name == c1.name and (c0.width, c0.height, c0.grey) == (c1.width, c1.height, c1.grey)
@@ -493,8 +495,8 @@ def test_take_folder_round_trip(tmp_path):
     assert info["frames"] == n and info["frames_with_actor"]["BW1"] == n
     assert not list((tmp_path / "take").rglob("*.tmp*"))
     assert take.path == tmp_path / "take"
-    with pytest.raises(InputError, match="not a studio take folder"):
-        load_take_folder(tmp_path)
+    with pytest.raises(InputError, match="rig.json: missing"):
+        read_take(tmp_path)
 
 
 def test_camera_that_sees_nothing_is_an_input_error(tmp_path):
@@ -518,7 +520,7 @@ def test_render_command_on_cmu_mocap(tmp_path, capsys):
     path = tmp_path / "c.yaml"
     path.write_text(yaml.safe_dump(cfg))
     assert main(["render", str(path), "--frames", "3"]) == 0
-    take = load_take_folder(tmp_path / "run" / "take")
+    take = read_take(tmp_path / "run" / "take", need_truth=True)
     assert take.n_frames == 3 and take.names == ("BW2",) and take.truth.frame_start == 5
     assert take.poses.shape == (3, 40) and take.markers.shape == (3, 15, 3)
     # centred in the capture volume: markers and the root DoF moved together

@@ -9,7 +9,8 @@ import pytest
 from fasttrack.body.kinematics import cones, forward_kinematics, validity
 from fasttrack.body.model import DOF_INDEX
 from fasttrack.config import load_config
-from fasttrack.studio.take import load_take_folder, render_take
+from fasttrack.studio.take import render_take
+from fasttrack.take import read_take
 from fasttrack.vision.likelihood import log_likelihood
 from fasttrack.vision.observe import background_models, observe_frame
 
@@ -25,7 +26,7 @@ def take(tmp_path_factory):
     cfg = dataclasses.replace(cfg, studio=dataclasses.replace(cfg.studio, save_masks=True, frames=4,
                                                               image_size=(640, 480)))
     render_take(cfg, out / "take")
-    return cfg, load_take_folder(out / "take")
+    return cfg, read_take(out / "take", need_truth=True)
 
 
 def frame_observation(cfg, tk, t, return_full=False):

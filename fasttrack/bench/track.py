@@ -11,7 +11,8 @@ settings and with :data:`QUARTER_LIKELIHOOD`, and at half resolution twice more:
 through the pre-fusion pipeline (three parallel FK / cones / validity kernels, the plain Python
 bisection for β, diffusion with temporaries) as the in-process reference of the speed-up
 ("ratio"), and with FK + cones + validity as a pass of its own before the image kernel
-(``PoseLikelihood(fused=False)``; the default scores each pose's cones inside the likelihood kernel).
+(:class:`TwoPassLikelihood`; the tracker's PoseLikelihood scores each pose's cones inside the likelihood
+kernel).
 
 Columns (medians over the timed frames, ms per frame): the whole step; ``dynamics`` = prediction
 (propagate, and the per-layer diffusion noise of the annealed filter); ``kinem`` = FK + cones +
@@ -169,6 +170,39 @@ class _ReferenceScorer:
         return loglik
 
 
+class TwoPassLikelihood:
+    """The tracker's pose likelihood as two passes: FK + cones + validity in one kernel
+    (:func:`fasttrack.body.kinematics.pose_cones_validity`), then the image kernel
+    (:func:`fasttrack.vision.likelihood.log_likelihood`) — the same numbers as
+    :class:`fasttrack.tracking.scoring.PoseLikelihood`, with the scorer's timers ("kinematics" the
+    first pass). ``parallel_kinematics`` picks the FK driver (None: by P)."""
+
+    def __init__(self, body, settings, parallel_kinematics: bool | None = None):
+        self.body = body
+        self.settings = settings
+        self.parallel = parallel_kinematics
+        self.seconds = {"kinematics": 0.0, "likelihood": 0.0}
+        self.clock = time.perf_counter
+        self.calls = 0
+        self._cones = None
+        self._valid = None
+
+    def score(self, poses, obs) -> np.ndarray:
+        from ..body.kinematics import pose_cones_validity
+        from ..vision.likelihood import log_likelihood
+        t0 = self.clock()
+        self._cones, self._valid = pose_cones_validity(poses, self.body, self._cones, self._valid, self.parallel)
+        t1 = self.clock()
+        out = log_likelihood(self._cones, self.body.radii, self._valid, obs, self.settings)
+        self.seconds["kinematics"] += t1 - t0
+        self.seconds["likelihood"] += self.clock() - t1
+        self.calls += 1
+        return out
+
+    def bind(self, obs):
+        return lambda poses: self.score(poses, obs)
+
+
 def _stages(filt, scorer, timed) -> dict:
     """The cumulative stage counters of a filter + scorer (+ timed dynamics for SIR)."""
     s = {"kinem": scorer.seconds["kinematics"], "lik": scorer.seconds["likelihood"]}
@@ -285,7 +319,7 @@ def run(args) -> None:
          obs_half, half),
         (f"APF-5 {half_label}", lambda: annealed(BaselineDynamics(std)), PoseLikelihood, obs_half, half),
         (f"APF-5 {half_label}, FK as its own pass", lambda: annealed(BaselineDynamics(std)),
-         lambda b, s: PoseLikelihood(b, s, fused=False), obs_half, half),
+         TwoPassLikelihood, obs_half, half),
         (f"APF-5 1/4 res {settings_label(half)}", lambda: annealed(BaselineDynamics(std)), PoseLikelihood,
          obs_quarter, half),
         (f"APF-5 1/4 res {settings_label(quarter)}", lambda: annealed(BaselineDynamics(std)), PoseLikelihood,

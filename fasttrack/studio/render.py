@@ -2,8 +2,8 @@
 
 Notation (world: Z up, mm). Camera c has centre o and, for every pixel (u, v),
 a unit ray d(u, v) = normalise(Rᵀ [x, y, 1]) where (x, y) are the *undistorted*
-normalised coordinates of the pixel, found by inverting the Bouguet model of
-:mod:`fasttrack.vision.camera` (Newton's method), so that
+normalised coordinates of the pixel (:func:`fasttrack.vision.camera.pixel_rays`, which inverts
+the camera's distortion by Newton's method to a checked residual), so that
 ``camera.project(o + s d(u, v)) == (u, v)`` for every s > 0: the lens
 distortion of the image is exactly the camera's.
 
@@ -40,14 +40,12 @@ from numba import prange
 
 from .._jit import njit, pjit
 from ..errors import InputError
-from ..vision.camera import Camera
+from ..vision.camera import Camera, distort_normalized, pixel_rays, undistort
 from .actor import KIND_CAPSULE, Solids
 
 NEAR_MM = 50.0             # a box corner nearer than this to the camera plane: the solid's rectangle is the image
 RECT_PAD_PX = 2            # padding of each screen rectangle, pixels
 EDGE_SAMPLES = 9           # samples per edge when a normalised rectangle is mapped through the distortion
-UNDISTORT_ITERS = 30       # Newton iterations of the distortion inversion
-UNDISTORT_TOL = 1e-12      # required residual of the inversion, normalised units
 SHADOW_EPS_MM = 0.5        # shadow rays start this far above the floor
 LUMA = np.array([0.299, 0.587, 0.114])
 INF = np.inf
@@ -65,46 +63,6 @@ GROUT_SHADE = 0.62
 # cameras: undistorted rays
 # ----------------------------------------------------------------------------------------------
 
-def distort_normalized(kc, x, y):
-    """Bouguet distortion of normalised coordinates: (x, y) → (x_d, y_d) (see vision.camera)."""
-    k1, k2, p1, p2, k3 = kc
-    r2 = x * x + y * y
-    radial = 1.0 + r2 * (k1 + r2 * (k2 + r2 * k3))
-    xd = x * radial + 2.0 * p1 * x * y + p2 * (r2 + 2.0 * x * x)
-    yd = y * radial + p1 * (r2 + 2.0 * y * y) + 2.0 * p2 * x * y
-    return xd, yd
-
-
-def undistort_normalized(camera: Camera, u, v):
-    """Pixels (u, v) → undistorted normalised (x, y) with ``project`` ∘ this = identity (Newton's method)."""
-    u = np.asarray(u, dtype=np.float64)
-    v = np.asarray(v, dtype=np.float64)
-    yd = (v - camera.cc[1]) / camera.fc[1]
-    xd = (u - camera.cc[0]) / camera.fc[0] - camera.alpha * yd
-    k1, k2, p1, p2, k3 = camera.kc
-    x, y = xd.copy(), yd.copy()
-    for _ in range(UNDISTORT_ITERS):
-        r2 = x * x + y * y
-        radial = 1.0 + r2 * (k1 + r2 * (k2 + r2 * k3))
-        dradial = k1 + r2 * (2.0 * k2 + 3.0 * k3 * r2)       # d radial / d r²
-        fx = x * radial + 2.0 * p1 * x * y + p2 * (r2 + 2.0 * x * x) - xd
-        fy = y * radial + p1 * (r2 + 2.0 * y * y) + 2.0 * p2 * x * y - yd
-        if xd.size == 0 or max(np.abs(fx).max(), np.abs(fy).max()) < 0.01 * UNDISTORT_TOL:
-            break
-        a = radial + 2.0 * x * x * dradial + 2.0 * p1 * y + 6.0 * p2 * x
-        b = 2.0 * x * y * dradial + 2.0 * p1 * x + 2.0 * p2 * y
-        d = radial + 2.0 * y * y * dradial + 6.0 * p1 * y + 2.0 * p2 * x
-        det = a * d - b * b
-        x = x - (d * fx - b * fy) / det
-        y = y - (a * fy - b * fx) / det
-    xr, yr = distort_normalized(camera.kc, x, y)
-    err = np.max(np.hypot(xr - xd, yr - yd)) if xd.size else 0.0
-    if not np.isfinite(err) or err > UNDISTORT_TOL:
-        raise InputError(f"camera {camera.name}: lens distortion kc={list(camera.kc)} cannot be inverted over the "
-                         f"image (residual {err:.2g}); use a milder distortion")
-    return x, y
-
-
 class CameraView:
     """A camera with its per-pixel unit rays ``rays`` (H, W, 3) from ``origin`` (3,) and distortion bounds."""
 
@@ -112,14 +70,13 @@ class CameraView:
         self.camera = camera
         H, W = camera.height, camera.width
         v, u = np.mgrid[0:H, 0:W].astype(np.float64)
-        x, y = undistort_normalized(camera, u, v)
-        dirs = np.stack([x, y, np.ones_like(x)], axis=-1) @ camera.R      # Rᵀ [x, y, 1]
-        self.rays = np.ascontiguousarray(dirs / np.linalg.norm(dirs, axis=-1, keepdims=True))
-        self.origin = np.ascontiguousarray(camera.center)
+        origin, rays = pixel_rays(camera, u, v)
+        self.rays = np.ascontiguousarray(rays)
+        self.origin = np.ascontiguousarray(origin)
         # undistorted bounding rectangle of the image (pixel edges: one pixel beyond the centres)
         bu = np.concatenate([np.arange(-1, W + 1), np.full(H + 2, W), np.arange(-1, W + 1), np.full(H + 2, -1)])
         bv = np.concatenate([np.full(W + 2, -1), np.arange(-1, H + 1), np.full(W + 2, H), np.arange(-1, H + 1)])
-        bx, by = undistort_normalized(camera, bu.astype(np.float64), bv.astype(np.float64))
+        bx, by = undistort(camera, bu.astype(np.float64), bv.astype(np.float64))
         self.nbox = np.array([bx.min(), by.min(), bx.max(), by.max()])
         # the distortion must be one-to-one over that rectangle (radial factor increasing in r)
         rmax = np.hypot(np.abs(self.nbox[[0, 2]]).max(), np.abs(self.nbox[[1, 3]]).max()) * 1.25

@@ -13,7 +13,8 @@ row and the fix.
 
 Automatic start (``init: search``, :func:`search_initial_pose`), on the observations of frame 0:
 
-1. the foreground centroid (u_c, v_c) of each camera c → a ray o_c + s·d_c (undistorted);
+1. the foreground centroid (u_c, v_c) of each camera c → a ray o_c + s·d_c
+   (:func:`fasttrack.vision.camera.pixel_rays`: the distortion inverted to a checked residual);
    the point p minimising Σ_c |(I − d_c d_cᵀ)(p − o_c)|² (two or more cameras; one camera: the ray
    meets the plane z = pelvis height of the rest pose);
 2. the rest pose with its root at (p_x, p_y) (height: the rest pose's), yaw ψ_k = 2πk/K,
@@ -40,13 +41,12 @@ import numpy as np
 from ..body.model import DOF, DOF_LOWER, DOF_UPPER, N_DOF, ROOT_YAW, SEGMENTS, rest_pose
 from ..errors import InputError
 from ..io import is_number
+from ..vision.camera import pixel_rays
 
 #: initial rows used from a file of poses (the first ones)
 INIT_FRAMES = 2
 #: file suffixes read by :func:`read_pose_file`
 POSE_FORMATS = (".h5", ".hdf5", ".npy", ".csv")
-#: undistortion: fixed-point iterations of x = (x_d − tangential(x)) / radial(x)
-UNDISTORT_ITERATIONS = 20
 #: how many of the best headings are refined (each with its opposite)
 SEARCH_SEEDS = 1
 #: rays whose normal matrix Σ (I − d dᵀ) has a larger condition number (near-parallel) fix no depth
@@ -166,25 +166,6 @@ def initial_poses_from_file(path, body) -> np.ndarray:
 # automatic start on frame 0
 # ----------------------------------------------------------------------------------------------
 
-def pixel_ray(camera, u: float, v: float) -> tuple[np.ndarray, np.ndarray]:
-    """(origin (3,), unit direction (3,)) in world coordinates of the ray through pixel (u, v).
-
-    Inverts the Bouguet model of fasttrack.vision.camera: skew and focal lengths exactly, the
-    distortion by fixed-point iteration.
-    """
-    yd = (v - camera.cc[1]) / camera.fc[1]
-    xd = (u - camera.cc[0]) / camera.fc[0] - camera.alpha * yd
-    k1, k2, p1, p2, k3 = camera.kc
-    x, y = xd, yd
-    for _ in range(UNDISTORT_ITERATIONS):
-        r2 = x * x + y * y
-        radial = 1.0 + r2 * (k1 + r2 * (k2 + r2 * k3))
-        x = (xd - (2.0 * p1 * x * y + p2 * (r2 + 2.0 * x * x))) / radial
-        y = (yd - (p1 * (r2 + 2.0 * y * y) + 2.0 * p2 * x * y)) / radial
-    d = camera.R.T @ np.array([x, y, 1.0])
-    return camera.center, d / np.linalg.norm(d)
-
-
 def foreground_point(obs, z_plane: float, where: str = "frame 0") -> np.ndarray:
     """The world point (3,) nearest the rays through each camera's foreground centroid.
 
@@ -196,7 +177,7 @@ def foreground_point(obs, z_plane: float, where: str = "frame 0") -> np.ndarray:
         rows, cols = np.nonzero(obs.fg[c])
         if rows.size == 0:
             continue
-        o, d = pixel_ray(cam, float(cols.mean()), float(rows.mean()))
+        o, d = pixel_rays(cam, float(cols.mean()), float(rows.mean()))
         origins.append(o)
         dirs.append(d)
     if not origins:

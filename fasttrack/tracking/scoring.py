@@ -4,52 +4,76 @@ Poses x (P, 40) → per particle, inside one parallel pass (:func:`pose_likeliho
 (15, 4, 3) and validity by the worker of :func:`fasttrack.body.kinematics.pose_cones_validity`, then
 its log p(y | x) by the worker of :func:`fasttrack.vision.likelihood.log_likelihood`
 (:func:`~fasttrack.vision.likelihood.score_particle`); −inf where invalid. The same numbers as the two
-passes one after the other (``fused=False``), without the (P, 15, 4, 3) cones in memory, with the
-kinematics shared by the threads of the likelihood and one parallel launch per call.
+passes one after the other (the benchmark's reference, :class:`fasttrack.bench.track.TwoPassLikelihood`),
+without the (P, 15, 4, 3) cones in memory, with the kinematics shared by the threads of the
+likelihood and one parallel launch per call. The kernel's inputs are two NamedTuples: the body's
+:class:`BodyTables` and the observation's :class:`~fasttrack.vision.likelihood.KernelInputs`.
 """
 from __future__ import annotations
 
 import time
+from typing import NamedTuple
 
 import numpy as np
 from numba import prange
 
 from .._jit import pjit
-from ..body.kinematics import _as_poses, _pose_cones_valid, kinematic_tables, pose_cones_validity
-from ..vision.likelihood import (CHUNK, chunk_scratch, invalid_particle, kernel_inputs, parallel_chunks,
-                                 score_particle, weighted_terms)
+from ..body.kinematics import _as_poses, _pose_cones_valid, kinematic_tables
+from ..vision.likelihood import CHUNK, chunk_scratch, invalid_particle, kernel_inputs, parallel_chunks, score_particle
+
+
+class BodyTables(NamedTuple):
+    """The body-side inputs of :func:`pose_likelihood_kernel`: the tables of
+    :func:`fasttrack.body.kinematics.kinematic_tables` (in that order) and the cone radii."""
+    offsets: np.ndarray
+    parent: np.ndarray
+    dof_start: np.ndarray
+    dof_count: np.ndarray
+    dof_axis: np.ndarray
+    seg_frame: np.ndarray
+    seg_vec: np.ndarray
+    seg_u: np.ndarray
+    seg_v: np.ndarray
+    lower: np.ndarray
+    upper: np.ndarray
+    pairs: np.ndarray
+    min_dist: np.ndarray
+    radii: np.ndarray     # (15, 4) float64 cone radii
+
+
+def body_tables(body) -> BodyTables:
+    """The :class:`BodyTables` of a BodyShape (C-contiguous)."""
+    return BodyTables(*kinematic_tables(body), np.ascontiguousarray(body.radii, dtype=np.float64))
 
 
 @pjit
-def pose_likelihood_kernel(poses, offsets, parent, dof_start, dof_count, dof_axis, seg_frame, seg_vec, seg_u, seg_v,
-                           lower, upper, pairs, min_dist, radii, cams, H, W, fbits, f_count, cost, cosp, sinp, cosq,
-                           sinq, small_px, K, weights, inv_s2, need_sil, need_edge, valid, energies, logp):
+def pose_likelihood_kernel(poses, body, inp, valid, energies, logp):
     """Score poses (P,40) in all cameras → valid (P,), energies (P,C,3), logp (P,).
 
-    The body tables are those of :func:`fasttrack.body.kinematics.kinematic_tables`, the rest the
-    inputs of :func:`fasttrack.vision.likelihood.likelihood_kernel`. Parallel over chunks of CHUNK
-    poses; each chunk owns its FK scratch, one pose's cones and the likelihood scratch.
+    ``body`` is a :class:`BodyTables`, ``inp`` the :class:`~fasttrack.vision.likelihood.KernelInputs`
+    of :func:`fasttrack.vision.likelihood.likelihood_kernel`. Parallel over chunks of CHUNK poses;
+    each chunk owns its FK scratch, one pose's cones and the likelihood scratch.
     """
     P = poses.shape[0]
-    S = seg_frame.shape[0]
-    F = parent.shape[0]
-    M = max(cosp.shape[0], cosq.shape[0])
+    S = body.seg_frame.shape[0]
+    F = body.parent.shape[0]
+    M = max(inp.cosp.shape[0], inp.cosq.shape[0])
     for ch in prange((P + CHUNK - 1) // CHUNK):
-        scratch = chunk_scratch(S, M, K, H, W)
+        scratch = chunk_scratch(S, M, inp.K, inp.H, inp.W)
         R = np.empty((F, 3, 3))
         t = np.empty((F, 3))
         rel = np.empty((3, 3))
         cp = np.empty((S, 4, 3))
         for p in range(ch * CHUNK, min(P, (ch + 1) * CHUNK)):
-            ok = _pose_cones_valid(poses[p], offsets, parent, dof_start, dof_count, dof_axis, seg_frame, seg_vec,
-                                   seg_u, seg_v, lower, upper, pairs, min_dist, R, t, rel, cp)
+            ok = _pose_cones_valid(poses[p], body.offsets, body.parent, body.dof_start, body.dof_count,
+                                   body.dof_axis, body.seg_frame, body.seg_vec, body.seg_u, body.seg_v, body.lower,
+                                   body.upper, body.pairs, body.min_dist, R, t, rel, cp)
             valid[p] = ok
             if not ok:
                 invalid_particle(energies, logp, p)
                 continue
-            total = score_particle(cp, radii, cams, H, W, fbits, f_count, cost, cosp, sinp, cosq, sinq, small_px, K,
-                                   weights, need_sil, need_edge, scratch, energies, p)
-            logp[p] = -inv_s2 * total
+            total = score_particle(cp, body.radii, inp, scratch, energies, p)
+            logp[p] = -inp.inv_s2 * total
 
 
 def pose_likelihood(poses, body, obs, settings, valid_out: np.ndarray | None = None,
@@ -61,8 +85,8 @@ def pose_likelihood(poses, body, obs, settings, valid_out: np.ndarray | None = N
     """
     x, _ = _as_poses(poses)
     P = x.shape[0]
-    kin = kernel_inputs(obs, settings)
-    C = kin.cams.shape[0]
+    inp = kernel_inputs(obs, settings)
+    C = inp.cams.shape[0]
     v = valid_out
     if v is None or v.shape != (P,) or v.dtype != np.bool_:
         v = np.empty(P, dtype=np.bool_)
@@ -70,53 +94,35 @@ def pose_likelihood(poses, body, obs, settings, valid_out: np.ndarray | None = N
     if e is None or e.shape != (P, C, 3) or e.dtype != np.float64 or not e.flags.c_contiguous:
         e = np.empty((P, C, 3))
     logp = np.empty(P)
-    radii = np.ascontiguousarray(body.radii, dtype=np.float64)
     with parallel_chunks():
-        pose_likelihood_kernel(x, *kinematic_tables(body), radii, kin.cams, kin.H, kin.W, kin.fbits, kin.f_count,
-                               kin.cost, kin.cosp, kin.sinp, kin.cosq, kin.sinq, kin.small_px, kin.K, kin.weights,
-                               kin.inv_s2, *weighted_terms(settings), v, e, logp)
+        pose_likelihood_kernel(x, body_tables(body), inp, v, e, logp)
     return logp, v, e
 
 
 class PoseLikelihood:
     """log p(y | x) of poses for one body and likelihood settings, with reused buffers and stage timings.
 
-    ``score(poses, obs)`` = :func:`pose_likelihood` (``fused``, the default) or, as two passes,
-    :func:`pose_cones_validity` then ``vision.likelihood.log_likelihood`` (same numbers); ``seconds``
-    accumulates wall time under "likelihood" (the fused kernel, or the image kernel) and
-    "kinematics" (FK + cones + validity when not fused; 0 when fused). ``parallel_kinematics`` picks
-    the FK driver of the two-pass form (None: by P). Not thread-safe (one per job).
+    ``score(poses, obs)`` = :func:`pose_likelihood`; ``seconds`` accumulates its wall time under
+    "likelihood" ("kinematics" stays 0: FK, cones and validity run inside the same kernel). The
+    two-pass form (FK pass, then the image kernel; the same numbers) is a benchmark reference:
+    :class:`fasttrack.bench.track.TwoPassLikelihood`. Not thread-safe (one per job).
     """
 
-    def __init__(self, body, settings, parallel_kinematics: bool | None = None, fused: bool = True):
+    def __init__(self, body, settings):
         self.body = body
         self.settings = settings
-        self.parallel = parallel_kinematics
-        self.fused = bool(fused)
         self.seconds = {"kinematics": 0.0, "likelihood": 0.0}
         #: the clock of ``seconds`` (time.thread_time gives CPU seconds of this thread)
         self.clock = time.perf_counter
         self.calls = 0
-        self._cones = None
         self._valid = None
         self._energies = None
 
     def score(self, poses, obs) -> np.ndarray:
-        clock = self.clock
-        t0 = clock()
-        if self.fused:
-            out, self._valid, self._energies = pose_likelihood(poses, self.body, obs, self.settings, self._valid,
-                                                               self._energies)
-            t1 = t0
-        else:
-            from ..vision.likelihood import log_likelihood
-            c, v = pose_cones_validity(poses, self.body, self._cones, self._valid, self.parallel)
-            self._cones, self._valid = c, v
-            t1 = clock()
-            out = log_likelihood(c, self.body.radii, v, obs, self.settings)
-        t2 = clock()
-        self.seconds["kinematics"] += t1 - t0
-        self.seconds["likelihood"] += t2 - t1
+        t0 = self.clock()
+        out, self._valid, self._energies = pose_likelihood(poses, self.body, obs, self.settings, self._valid,
+                                                           self._energies)
+        self.seconds["likelihood"] += self.clock() - t0
         self.calls += 1
         return out
 

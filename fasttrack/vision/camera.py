@@ -13,6 +13,24 @@ top-left pixel covers [-0.5, 0.5)², the image [-0.5, W-0.5) × [-0.5, H-0.5).
 The OpenCV intrinsic matrix is ``K = [[fx, α·fx, cx], [0, fy, cy], [0, 0, 1]]``
 (:attr:`Camera.K`, :meth:`Camera.from_opencv`).
 
+Lens distortion lives here and only here (the contract every stage relies on):
+
+* :func:`distort` — the forward model above, normalised undistorted (x, y) → distorted
+  (x_d, y_d), unitless (camera-plane coordinates at z = 1). One ``@njit`` function: the
+  kernels (:mod:`~fasttrack.vision.project`, :mod:`~fasttrack.vision.outline`) call it
+  inline, the NumPy paths call its Python body on arrays (:func:`distort_normalized`), so
+  every projection evaluates the same expression in the same order.
+* :func:`undistort` — the inverse, pixels (u, v) → normalised undistorted (x, y): skew and
+  focal lengths are inverted exactly, the distortion by Newton's method on the 2×2 Jacobian
+  (UNDISTORT_ITERS steps at most, stopping once every residual is below 0.01·UNDISTORT_TOL).
+  Guarantee: ``|distort(x, y) − (x_d, y_d)| ≤ UNDISTORT_TOL`` (normalised units, ≈ 1e-9 px
+  at f ≈ 1000 px) for every point, else one :class:`~fasttrack.errors.InputError` naming the
+  camera, the worst pixel and its residual; :func:`undistort_normalized` returns the
+  per-point flag instead of raising.
+* :func:`pixel_rays` — world rays through pixels: origin = the optical centre ``−Rᵀ T``,
+  unit direction ``d = normalise(Rᵀ [x, y, 1])`` with (x, y) = :func:`undistort`, so that
+  ``project(o + s·d) = (u, v)`` for every s > 0.
+
 Readers and writers of calibration files are in :mod:`fasttrack.vision.calibration`
 (HumanEva ``.cal`` files use 1-based Matlab pixel coordinates and are converted
 on read/write), the Numba projection kernel in :mod:`fasttrack.vision.project`.
@@ -22,6 +40,36 @@ from __future__ import annotations
 from dataclasses import dataclass, field, replace
 
 import numpy as np
+
+from .._jit import njit
+from ..errors import InputError
+
+UNDISTORT_ITERS = 30       # Newton steps of :func:`undistort` at most
+UNDISTORT_TOL = 1e-12      # the residual |distort(x) − x_d| it guarantees, normalised units
+
+
+@njit
+def distort(x, y, k1, k2, p1, p2, k3):
+    """(x_d, y_d) = Bouguet / OpenCV distortion of normalised (x, y) (module docstring).
+
+    x_d = x (1 + k1 r² + k2 r⁴ + k3 r⁶) + 2 p1 x y + p2 (r² + 2x²),
+    y_d = y (1 + k1 r² + k2 r⁴ + k3 r⁶) + p1 (r² + 2y²) + 2 p2 x y,   r² = x² + y².
+    """
+    r2 = x * x + y * y
+    radial = 1.0 + r2 * (k1 + r2 * (k2 + r2 * k3))
+    xd = x * radial + 2.0 * p1 * x * y + p2 * (r2 + 2.0 * x * x)
+    yd = y * radial + p1 * (r2 + 2.0 * y * y) + 2.0 * p2 * x * y
+    return xd, yd
+
+
+#: the Python body of :func:`distort`, for NumPy arrays (the same expression, evaluated by NumPy)
+_distort_array = getattr(distort, "py_func", distort)
+
+
+def distort_normalized(kc, x, y) -> tuple[np.ndarray, np.ndarray]:
+    """:func:`distort` of arrays x, y (any shape) with ``kc = (k1, k2, p1, p2, k3)``."""
+    k1, k2, p1, p2, k3 = kc
+    return _distort_array(x, y, k1, k2, p1, p2, k3)
 
 
 @dataclass(frozen=True)
@@ -113,11 +161,7 @@ class Camera:
         Xc = self.to_camera(X)
         x = Xc[..., 0] / Xc[..., 2]
         y = Xc[..., 1] / Xc[..., 2]
-        k1, k2, p1, p2, k3 = self.kc
-        r2 = x * x + y * y
-        radial = 1.0 + r2 * (k1 + r2 * (k2 + r2 * k3))
-        xd = x * radial + 2.0 * p1 * x * y + p2 * (r2 + 2.0 * x * x)
-        yd = y * radial + p1 * (r2 + 2.0 * y * y) + 2.0 * p2 * x * y
+        xd, yd = distort_normalized(self.kc, x, y)
         u = self.fc[0] * (xd + self.alpha * yd) + self.cc[0]
         v = self.fc[1] * yd + self.cc[1]
         return np.stack([u, v], axis=-1)
@@ -170,3 +214,70 @@ def look_at(name: str, position, target, width: int = 640, height: int = 480, fo
     R = np.stack([x, y, z])
     return Camera(name=name, width=width, height=height, fc=np.array([focal, focal]),
                   cc=np.array([(width - 1) / 2.0, (height - 1) / 2.0]), R=R, T=-R @ c, **kw)
+
+
+# ----------------------------------------------------------------------------------------------
+# the inverse: pixels → normalised coordinates → rays
+# ----------------------------------------------------------------------------------------------
+
+def undistort_normalized(kc, xd, yd) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(x, y, converged) with distort(x, y) = (x_d, y_d): Newton's method on arrays (module docstring).
+
+    Starts at (x_d, y_d); all points step together until every residual is below 0.01·UNDISTORT_TOL
+    (or UNDISTORT_ITERS steps). ``converged`` (bool, shape of x_d) is |distort(x, y) − (x_d, y_d)| ≤
+    UNDISTORT_TOL and finite; it is False where the distortion folds over (no unique inverse).
+    """
+    xd = np.asarray(xd, dtype=np.float64)
+    yd = np.asarray(yd, dtype=np.float64)
+    k1, k2, p1, p2, k3 = kc
+    x, y = xd.copy(), yd.copy()
+    for _ in range(UNDISTORT_ITERS):
+        r2 = x * x + y * y
+        radial = 1.0 + r2 * (k1 + r2 * (k2 + r2 * k3))
+        dradial = k1 + r2 * (2.0 * k2 + 3.0 * k3 * r2)       # d radial / d r²
+        fx = x * radial + 2.0 * p1 * x * y + p2 * (r2 + 2.0 * x * x) - xd
+        fy = y * radial + p1 * (r2 + 2.0 * y * y) + 2.0 * p2 * x * y - yd
+        if xd.size == 0 or max(np.abs(fx).max(), np.abs(fy).max()) < 0.01 * UNDISTORT_TOL:
+            break
+        a = radial + 2.0 * x * x * dradial + 2.0 * p1 * y + 6.0 * p2 * x      # ∂x_d/∂x
+        b = 2.0 * x * y * dradial + 2.0 * p1 * x + 2.0 * p2 * y             # ∂x_d/∂y = ∂y_d/∂x
+        d = radial + 2.0 * y * y * dradial + 6.0 * p1 * y + 2.0 * p2 * x      # ∂y_d/∂y
+        det = a * d - b * b
+        x = x - (d * fx - b * fy) / det
+        y = y - (a * fy - b * fx) / det
+    xr, yr = distort_normalized(kc, x, y)
+    with np.errstate(invalid="ignore"):
+        converged = np.hypot(xr - xd, yr - yd) <= UNDISTORT_TOL       # False for NaN
+    return x, y, converged
+
+
+def undistort(camera: Camera, u, v) -> tuple[np.ndarray, np.ndarray]:
+    """Pixels (u, v) (any shape, 0-based) → undistorted normalised (x, y), ``project ∘ rays = id``.
+
+    y_d = (v − c_y)/f_y, x_d = (u − c_x)/f_x − α y_d, then :func:`undistort_normalized`; a point it
+    cannot invert to UNDISTORT_TOL is a one-line InputError naming the camera, pixel and residual.
+    """
+    u = np.asarray(u, dtype=np.float64)
+    v = np.asarray(v, dtype=np.float64)
+    yd = (v - camera.cc[1]) / camera.fc[1]
+    xd = (u - camera.cc[0]) / camera.fc[0] - camera.alpha * yd
+    x, y, ok = undistort_normalized(camera.kc, xd, yd)
+    if not np.all(ok):
+        xr, yr = distort_normalized(camera.kc, x, y)
+        err = np.where(np.isfinite(xr + yr), np.hypot(xr - xd, yr - yd), np.inf)
+        i = np.unravel_index(int(np.argmax(np.where(ok, -1.0, err))), np.shape(ok))
+        uu, vv = np.broadcast_to(u, np.shape(ok))[i], np.broadcast_to(v, np.shape(ok))[i]
+        raise InputError(f"camera {camera.name}: lens distortion kc={list(camera.kc)} cannot be inverted at pixel "
+                         f"({uu:.1f}, {vv:.1f}) (residual {err[i]:.2g} > {UNDISTORT_TOL:g}); "
+                         f"use a milder distortion")
+    return x, y
+
+
+def pixel_rays(camera: Camera, u, v) -> tuple[np.ndarray, np.ndarray]:
+    """(origin (3,), unit directions (..., 3)) of the world rays through pixels (u, v) (any shape).
+
+    d = normalise(Rᵀ [x, y, 1]) with (x, y) = :func:`undistort` (u, v), origin = ``camera.center``.
+    """
+    x, y = undistort(camera, u, v)
+    dirs = np.stack([x, y, np.ones_like(x)], axis=-1) @ camera.R      # Rᵀ [x, y, 1]
+    return camera.center, dirs / np.linalg.norm(dirs, axis=-1, keepdims=True)

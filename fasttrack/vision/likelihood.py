@@ -123,13 +123,13 @@ class FrameObservation:
 
 
 @njit(error_model="numpy", inline="always")
-def score_particle(cp, radii, cams, H, W, fbits, f_count, cost, cosp, sinp, cosq, sinq, small_px, K, weights,
-                   need_sil, need_edge, scratch, energies, p):
+def score_particle(cp, radii, inp, scratch, energies, p):
     """Σ_c [w_sil E_sil + w_bi E_bi + w_edge E_edge] of one particle's cones cp (S,4,3) over all
-    cameras, its energies written to energies[p] (C,3). Serial worker of the kernels below; the rest
-    are the kernel's inputs and its chunk's scratch (:func:`chunk_scratch`, one tuple: an inlined
-    function takes at most 32 arguments). Inlined, so that LLVM sees that the scratch arrays do not
-    alias (as arguments of a called function they would block the vectorised loops: 35% slower)."""
+    cameras, its energies written to energies[p] (C,3). Serial worker of the kernels below: ``inp``
+    is their :class:`KernelInputs`, ``scratch`` the chunk's (:func:`chunk_scratch`). Inlined, so
+    that LLVM sees that the scratch arrays do not alias (as arguments of a called function they
+    would block the vectorised loops: 35% slower)."""
+    cams, H, W, fbits, f_count, cost, cosp, sinp, cosq, sinq, small_px, K, weights, _, need_sil, need_edge = inp
     px, py, order, hx, hy, hidx, nv, na, ms, sides, eidx, tk, yc, bits = scratch
     S = cp.shape[0]
     C = cams.shape[0]
@@ -240,61 +240,66 @@ def invalid_particle(energies, logp, p):
             energies[p, c, t] = np.nan
 
 
+class KernelInputs(NamedTuple):
+    """The observation- and settings-side inputs of the likelihood kernels (one argument; add a new
+    input here, in :func:`kernel_inputs` and where :func:`score_particle` unpacks it)."""
+    cams: np.ndarray      # (C, N_CAM) float64 packed cameras
+    H: int                # image rows
+    W: int                # image columns
+    fbits: np.ndarray     # (C·H·⌈W/64⌉,) uint64 flat packed foreground rows
+    f_count: np.ndarray   # (C,) int64 |F|
+    cost: np.ndarray      # (C·H·W + 1,) float64 flat chamfer costs, then 1 (a sample off the image)
+    cosp: np.ndarray      # (M,) ellipse table (κ cos φ_k)
+    sinp: np.ndarray      # (M,) ellipse table (κ sin φ_k)
+    cosq: np.ndarray      # (M',) the table of cones thinner than small_px (empty: none)
+    sinq: np.ndarray
+    small_px: float       # pixel radius below which a cone uses (cosq, sinq); 0: never
+    K: int                # chamfer samples per long side
+    weights: np.ndarray   # (3,) float64 (w_sil, w_bi, w_edge)
+    inv_s2: float         # 1/σ²
+    need_sil: bool        # compute E_sil and E_bi (:func:`weighted_terms`)
+    need_edge: bool       # compute E_edge
+
+
 @pjit
-def likelihood_kernel(cones, radii, valid, cams, H, W, fbits, f_count, cost, cosp, sinp, cosq, sinq, small_px, K,
-                      weights, inv_s2, need_sil, need_edge, energies, logp):
+def likelihood_kernel(cones, radii, valid, inp, energies, logp):
     """Score cones (P,S,4,3) in all cameras (images H×W) → energies (P,C,3) = (E_sil, E_bi, E_edge),
     logp (P,).
 
-    A particle is scored if ``valid[p]`` and its cones are finite (:func:`finite_cones`).
-    fbits (C·H·NW,) are the flat packed foreground rows of all cameras, cost (C·H·W + 1,) the flat
-    chamfer costs followed by a 1 (the cost of a sample off the image); (cosp, sinp) the ellipse
-    table, (cosq, sinq) the one of cones whose pixel radius is below small_px (0: none). Parallel
-    over chunks of CHUNK particles (module docstring); invalid particles get −inf and NaN.
+    ``inp`` is a :class:`KernelInputs`. A particle is scored if ``valid[p]`` and its cones are
+    finite (:func:`finite_cones`). Parallel over chunks of CHUNK particles (module docstring);
+    invalid particles get −inf and NaN.
     """
     P = cones.shape[0]
     S = cones.shape[1]
-    M = max(cosp.shape[0], cosq.shape[0])
+    M = max(inp.cosp.shape[0], inp.cosq.shape[0])
     for ch in prange((P + CHUNK - 1) // CHUNK):
-        scratch = chunk_scratch(S, M, K, H, W)
+        scratch = chunk_scratch(S, M, inp.K, inp.H, inp.W)
         for p in range(ch * CHUNK, min(P, (ch + 1) * CHUNK)):
             if not (valid[p] and finite_cones(cones, p)):
                 invalid_particle(energies, logp, p)
                 continue
-            total = score_particle(cones[p], radii, cams, H, W, fbits, f_count, cost, cosp, sinp, cosq, sinq,
-                                   small_px, K, weights, need_sil, need_edge, scratch, energies, p)
-            logp[p] = -inv_s2 * total
+            total = score_particle(cones[p], radii, inp, scratch, energies, p)
+            logp[p] = -inp.inv_s2 * total
 
 
-class KernelInputs(NamedTuple):
-    """The observation- and settings-side inputs of the likelihood kernels, in their argument order."""
-    cams: np.ndarray
-    H: int
-    W: int
-    fbits: np.ndarray
-    f_count: np.ndarray
-    cost: np.ndarray
-    cosp: np.ndarray
-    sinp: np.ndarray
-    cosq: np.ndarray
-    sinq: np.ndarray
-    small_px: float
-    K: int
-    weights: np.ndarray
-    inv_s2: float
+def kernel_inputs(obs: FrameObservation, settings: LikelihoodSettings, need_sil: bool | None = None,
+                  need_edge: bool | None = None) -> KernelInputs:
+    """Checked kernel inputs of an observation and likelihood settings (one-line errors on bad settings).
 
-
-def kernel_inputs(obs: FrameObservation, settings: LikelihoodSettings) -> KernelInputs:
-    """Checked kernel inputs of an observation and likelihood settings (one-line errors on bad settings)."""
+    ``need_sil`` / ``need_edge``: which passes run (None: :func:`weighted_terms` of the settings).
+    """
     if not isinstance(obs, FrameObservation):
         raise InputError(f"likelihood: expected a FrameObservation, got {type(obs).__name__}")
     prep = obs.prepared(settings.d_max)
     cosp, sinp, cosq, sinq, small_px = ellipse_tables(settings.ellipse_samples, settings.small_cone_px,
                                                       settings.small_cone_samples, keypath="likelihood.")
+    sil, edge = weighted_terms(settings)
     H, W = obs.shape[1:]
     return KernelInputs(prep.cams, int(H), int(W), prep.fbits.reshape(-1), prep.f_count, prep.cost_flat, cosp, sinp,
-                        cosq, sinq, small_px, int(settings.edge_samples),
-                        np.array(settings.weights, dtype=np.float64), 1.0 / float(settings.sigma) ** 2)
+                        cosq, sinq, float(small_px), int(settings.edge_samples),
+                        np.array(settings.weights, dtype=np.float64), 1.0 / float(settings.sigma) ** 2,
+                        bool(sil if need_sil is None else need_sil), bool(edge if need_edge is None else need_edge))
 
 
 def weighted_terms(settings: LikelihoodSettings) -> tuple[bool, bool]:
@@ -317,9 +322,9 @@ class parallel_chunks:
         return False
 
 
-def _run(cones, radii, valid, obs: FrameObservation, settings: LikelihoodSettings, need_sil: bool,
-         need_edge: bool) -> tuple[np.ndarray, np.ndarray]:
-    kin = kernel_inputs(obs, settings)
+def _run(cones, radii, valid, obs: FrameObservation, settings: LikelihoodSettings, need_sil: bool | None = None,
+         need_edge: bool | None = None) -> tuple[np.ndarray, np.ndarray]:
+    inp = kernel_inputs(obs, settings, need_sil, need_edge)
     c, r = check_cones(cones, radii)
     P = c.shape[0]
     if valid is None:
@@ -331,9 +336,7 @@ def _run(cones, radii, valid, obs: FrameObservation, settings: LikelihoodSetting
     energies = np.empty((P, len(obs.cameras), 3))
     logp = np.empty(P)
     with parallel_chunks():
-        likelihood_kernel(c, r, v, kin.cams, kin.H, kin.W, kin.fbits, kin.f_count, kin.cost, kin.cosp, kin.sinp,
-                          kin.cosq, kin.sinq, kin.small_px, kin.K, kin.weights, kin.inv_s2, bool(need_sil),
-                          bool(need_edge), energies, logp)
+        likelihood_kernel(c, r, v, inp, energies, logp)
     return logp, energies
 
 
@@ -342,7 +345,7 @@ def log_likelihood(cones, radii, valid, obs: FrameObservation, settings: Likelih
 
     Terms with weight 0 are not computed.
     """
-    logp, _ = _run(cones, radii, valid, obs, settings, *weighted_terms(settings))
+    logp, _ = _run(cones, radii, valid, obs, settings)
     return logp
 
 
@@ -350,11 +353,3 @@ def likelihood_energies(cones, radii, valid, obs: FrameObservation,
                         settings: LikelihoodSettings) -> tuple[np.ndarray, np.ndarray]:
     """(log p (P,), energies (P, C, 3) = (E_sil, E_bi, E_edge)); every term computed, NaN where invalid."""
     return _run(cones, radii, valid, obs, settings, need_sil=True, need_edge=True)
-
-
-def pose_log_likelihood(poses, body, obs: FrameObservation, settings: LikelihoodSettings) -> np.ndarray:
-    """log p(y | x) (P,) of 40-D poses (P,40): FK + cones + validity in one pass
-    (:func:`fasttrack.body.kinematics.pose_cones_validity`) → :func:`log_likelihood` (−inf if invalid)."""
-    from ..body.kinematics import pose_cones_validity
-    c, v = pose_cones_validity(poses, body)
-    return log_likelihood(c, body.radii, v, obs, settings)

@@ -47,8 +47,8 @@ from numba import prange
 
 from .._jit import njit, pjit
 from ..errors import InputError
-from .camera import Camera
-from .project import (ALPHA, CX, CY, DISTORTED, FX, FY, K1, K2, K3, P1, P2, camera_point, camera_vector, distort,
+from .camera import Camera, distort
+from .project import (ALPHA, CX, CY, DISTORTED, FX, FY, K1, K2, K3, P1, P2, camera_point, camera_vector,
                       pack_camera)
 from .settings import COORD_LIMIT, HULL_TOL, NEAR_PLANE_MM
 

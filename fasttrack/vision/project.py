@@ -1,6 +1,6 @@
 """Numba projection of point batches through Bouguet/OpenCV cameras (distortion and skew).
 
-Notation as in :mod:`fasttrack.vision.camera`::
+Notation as in :mod:`fasttrack.vision.camera`, which owns the distortion (:func:`~.camera.distort`)::
 
     X_c = R X + T,   x = X_c/z_c, y = Y_c/z_c,   r² = x² + y²
     x_d = x (1 + k1 r² + k2 r⁴ + k3 r⁶) + 2 p1 x y + p2 (r² + 2x²)
@@ -10,7 +10,8 @@ Notation as in :mod:`fasttrack.vision.camera`::
 Kernels take a camera as a packed float64 vector ``cam`` of length :data:`N_CAM` (layout below,
 built by :func:`pack_camera` / :func:`pack_cameras`), so that C cameras are one (C, N_CAM) array.
 
-* :func:`distort`, :func:`image_point`, :func:`project_point` — serial njit workers (one point).
+* :func:`image_point`, :func:`project_point` — serial njit workers (one point; the distortion is
+  :func:`fasttrack.vision.camera.distort`).
 * :func:`project_kernel` — parallel driver over a point batch.
 * :func:`project_points` — public: validates, returns pixels (..., 2) and depths (...).
 """
@@ -21,7 +22,7 @@ from numba import prange
 
 from .._jit import njit, pjit
 from ..errors import InputError
-from .camera import Camera
+from .camera import Camera, distort
 
 # packed camera layout
 FX, FY, CX, CY, ALPHA = 0, 1, 2, 3, 4
@@ -67,16 +68,6 @@ def camera_vector(cam, X, Y, Z):
     yc = cam[R0 + 3] * X + cam[R0 + 4] * Y + cam[R0 + 5] * Z
     zc = cam[R0 + 6] * X + cam[R0 + 7] * Y + cam[R0 + 8] * Z
     return xc, yc, zc
-
-
-@njit
-def distort(x, y, k1, k2, p1, p2, k3):
-    """Bouguet / OpenCV distortion of normalised coordinates (x, y) → (x_d, y_d) (module docstring)."""
-    r2 = x * x + y * y
-    radial = 1.0 + r2 * (k1 + r2 * (k2 + r2 * k3))
-    xd = x * radial + 2.0 * p1 * x * y + p2 * (r2 + 2.0 * x * x)
-    yd = y * radial + p1 * (r2 + 2.0 * y * y) + 2.0 * p2 * x * y
-    return xd, yd
 
 
 @njit
