@@ -16,14 +16,6 @@ ROOT = Path(__file__).resolve().parents[1]
 TINY = ROOT / "configs" / "tiny.yaml"
 
 
-@pytest.fixture(scope="module")
-def tiny_run(tmp_path_factory):
-    out = tmp_path_factory.mktemp("tiny")
-    rc = main(["run", str(TINY), "--output", str(out), "--frames", "6"])
-    assert rc == 0
-    return out
-
-
 def test_run_writes_report_results_plots_overlay(tiny_run):
     out = tiny_run
     report = (out / "report.md").read_text()
