@@ -219,9 +219,16 @@ def test_retarget_command(capsys, tmp_path):
     assert lines[0].split() == ["file", "frames", "fps", "mean_mm", "max_mm", "valid"]
     row = lines[1].split()
     assert row[0] == "game22_walk.bvh" and row[1] == "60" and float(row[3]) < 2.0 and row[5] == "1.000"
-    assert "l_knee=" in lines[2]
+    assert "family game22: +y up, +z forward, 10 mm per unit" in lines[2] and "stature 1.74 m" in lines[2]
+    assert "l_knee=" in lines[3]
     assert "retarget [1/1]" in err
     bad = tmp_path / "bad.bvh"
     bad.write_text(GAME22.read_text().replace("OFFSET", "OFSET", 1))
-    assert cli_main(["retarget", str(bad)]) == 2
-    assert "bad.bvh: line 4: expected 'OFFSET', got 'OFSET'" in capsys.readouterr().err
+    # every file is reported, a bad one as one error row; options anywhere; exit 2
+    assert cli_main(["retarget", str(bad), "--fps", "15", str(GAME22), str(tmp_path / "none.bvh")]) == 2
+    out, err = capsys.readouterr()
+    rows = out.splitlines()
+    assert rows[1].startswith("bad.bvh") and "error: bad.bvh: line 4: expected 'OFFSET', got 'OFSET'" in rows[1]
+    assert rows[2].split()[:3] == ["game22_walk.bvh", "30", "15.00"]
+    assert rows[3].startswith("none.bvh") and "no such mocap file" in rows[3]
+    assert "2 of 3 files failed" in err and "Traceback" not in err

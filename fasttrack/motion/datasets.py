@@ -174,12 +174,16 @@ def _body_from_arrays(d) -> BodyShape:
 
 
 @functools.lru_cache(maxsize=128)
-def _load_take_memo(path: str, fps: float, skeleton: str | None, cache_dir: str | None) -> dict:
-    """Retargeted take as read-only arrays, memoised per process (key: path, fps, skeleton, cache folder)."""
+def _load_take_memo(path: str, fps: float, skeleton: str | None, cache_dir: str | None, options=None) -> dict:
+    """Retargeted take as read-only arrays, memoised per process (key: path, fps, skeleton, cache folder,
+    reading options: fasttrack.motion.intake.TakeOptions, None = the defaults)."""
     cache_file = None
     if cache_dir is not None:
-        key = hashlib.sha1("|".join([_file_stamp(path), repr(float(fps)), _file_stamp(skeleton),
-                                     _code_stamp()]).encode()).hexdigest()[:20]
+        parts = [_file_stamp(path), repr(float(fps)), _file_stamp(skeleton), _code_stamp()]
+        if options is not None:
+            from .intake import options_stamp
+            parts.append(options_stamp(options))
+        key = hashlib.sha1("|".join(parts).encode()).hexdigest()[:20]
         cache_file = Path(cache_dir) / f"{Path(path).stem}-{float(fps):g}fps-{key}.npz"
         if cache_file.is_file():
             try:
@@ -189,7 +193,8 @@ def _load_take_memo(path: str, fps: float, skeleton: str | None, cache_dir: str 
             except (OSError, ValueError, KeyError):
                 pass  # unreadable cache entry: rebuild it below
     from .retarget import load_take  # lazy: the retargeting stack is heavy and optional for most tests
-    ret = load_take(path, fps, skeleton=skeleton, name=Path(path).stem)
+    ret = load_take(path, fps, skeleton=skeleton, name=Path(path).stem,
+                    **({} if options is None else {"options": options}))
     d = _retargeted_to_arrays(ret)
     if cache_file is not None:
         cache_file.parent.mkdir(parents=True, exist_ok=True)
@@ -221,8 +226,16 @@ def load_sequences(specs, fps: float, cache_dir=None, where: str = "data") -> li
         skel = None if spec.skeleton is None else Path(spec.skeleton)
         if skel is not None and not skel.is_file():
             raise InputError(f"{skel}: {place}.skeleton: no such skeleton file (check the path)")
+        from .intake import spec_options
+        opts = spec_options(spec, place)
         d = _load_take_memo(str(path.resolve()), float(fps), None if skel is None else str(skel.resolve()),
-                            None if cache_dir is None else str(Path(cache_dir).resolve()))
+                            None if cache_dir is None else str(Path(cache_dir).resolve()), opts)
+        if opts is None or opts.invalid == "keep":     # a mostly invalid take: one line saying what to do
+            from .limits import invalid_warning
+            msg = invalid_warning(d["poses"], _body_from_arrays(d), f"{path} ({place})")
+            if msg:
+                import sys
+                print(msg, file=sys.stderr, flush=True)
         T = d["poses"].shape[0]
         stop = T if spec.stop is None else int(spec.stop)
         if spec.start >= T or stop > T:

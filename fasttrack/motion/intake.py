@@ -354,3 +354,26 @@ def _infer_units(stature_units: float) -> float:
     if not stature_units > 0:
         return 1.0
     return float(min(UNITS.values(), key=lambda v: abs(np.log(stature_units * v / 1700.0))))
+
+
+def spec_options(spec, place: str = "") -> TakeOptions | None:
+    """The :class:`TakeOptions` of a config's mocap entry (``SequenceSpec``); None when all are defaults."""
+    kw = {k: getattr(spec, k, None) for k in ("skeleton_map", "up", "forward", "units", "rest_pose")}
+    kw = {k: (None if v is None else str(v)) for k, v in kw.items()}
+    kw["invalid"] = getattr(spec, "invalid", "keep") or "keep"
+    try:
+        opts = TakeOptions(**kw)
+    except InputError as e:
+        raise InputError(f"{spec.file}: {place}.{e}") from None
+    return None if opts.is_default else opts
+
+
+def options_stamp(options: TakeOptions) -> str:
+    """The options and the map file's content, for cache keys."""
+    import hashlib
+    h = repr(options)
+    if options.skeleton_map:
+        p = Path(options.skeleton_map)
+        if p.is_file():
+            h += hashlib.sha1(p.read_bytes()).hexdigest()
+    return h

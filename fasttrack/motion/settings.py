@@ -38,7 +38,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 from pathlib import Path
-from typing import ClassVar, Literal, Optional
+from typing import ClassVar, Literal, Optional, Union
 
 from ..config import bounded
 
@@ -66,7 +66,8 @@ class SequenceSpec:
     mm (:func:`fasttrack.motion.join.standing_clip`).
     """
     STAMP_OMIT_AT_DEFAULT: ClassVar[tuple[str, ...]] = ("labels", "label_names", "label_rate", "hold", "sway",
-                                                        "seed")
+                                                        "seed", "skeleton_map", "up", "forward", "units",
+                                                        "rest_pose", "invalid")
     file: Path
     label: str = "walk"
     start: int = bounded(0, ge=0)
@@ -80,6 +81,13 @@ class SequenceSpec:
     hold: Optional[float] = bounded(None, gt=0, doc="seconds of a held standing pose made from this take")
     sway: float = bounded(5.0, ge=0, doc="postural sway amplitude (mm) of a held standing pose")
     seed: int = 0                     # seed of the postural sway
+    # reading the take (fasttrack.motion.intake; README "Your own mocap"): null = detected / inferred
+    skeleton_map: Optional[Path] = None    # a skeleton map YAML (or a shipped name: cmu, game22)
+    up: Optional[str] = None               # the file's up axis, e.g. "+y"
+    forward: Optional[str] = None          # the file's forward axis, e.g. "+z"
+    units: Optional[Union[str, float]] = None   # mm, cm, m, inch, cmu or mm per unit
+    rest_pose: Optional[str] = None        # auto | skeleton | "frame N"
+    invalid: Literal["keep", "clamp", "widen", "drop"] = "keep"   # what to do with invalid frames
 
     def __post_init__(self):
         if self.stop is not None and self.stop <= self.start:
