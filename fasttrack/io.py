@@ -4,8 +4,22 @@ from __future__ import annotations
 
 import contextlib
 import os
+import re
+import socket
 import tempfile
 from pathlib import Path
+
+
+def host_tag() -> str:
+    """This machine's name as it appears in temporary file names (letters, digits and '-')."""
+    return re.sub(r"[^A-Za-z0-9-]", "-", socket.gethostname())[:40] or "host"
+
+
+def temporary_prefix(stem: str) -> str:
+    """The name start of an :func:`atomic_path` temporary, ``.<stem>.<host>.<pid>.``: a writer killed
+    with SIGKILL leaves it behind, and the next run of the folder can tell that its writer is gone
+    (:func:`fasttrack.checks.clean_stale_temporaries`)."""
+    return f".{stem}.{host_tag()}.{os.getpid()}."
 
 
 @contextlib.contextmanager
@@ -19,7 +33,7 @@ def atomic_path(path, suffix: str | None = None):
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     suffix = path.suffix if suffix is None else suffix
-    fd, tmp = tempfile.mkstemp(prefix="." + path.stem + ".", suffix=".tmp" + suffix, dir=path.parent)
+    fd, tmp = tempfile.mkstemp(prefix=temporary_prefix(path.stem), suffix=".tmp" + suffix, dir=path.parent)
     os.close(fd)
     umask = os.umask(0)
     os.umask(umask)

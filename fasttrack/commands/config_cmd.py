@@ -1,4 +1,9 @@
-"""``fasttrack config check FILE``: validate a config without running anything."""
+"""``fasttrack config check FILE``: validate a config without running anything.
+
+``check`` makes every check that ``run`` makes before it trains (:func:`fasttrack.checks.validate_config`:
+the mocap files read, the rig, methods, model files, init file, take folder, output folder and
+memory), so a config it calls ok is not rejected by ``run`` for a reason it could have seen.
+"""
 from __future__ import annotations
 
 from ..config import dump_config, load_config
@@ -30,5 +35,7 @@ def main(args) -> int:
         print(dump_config(cfg), end="")
         print(resolved_models(cfg), end="")
     else:
-        print(f"{args.file}: ok ({cfg.name})")
+        from ..checks import validate_config
+        notes = validate_config(cfg, args.file)
+        print(f"{args.file}: ok ({cfg.name}; {'; '.join(notes)})" if notes else f"{args.file}: ok ({cfg.name})")
     return 0

@@ -117,12 +117,17 @@ def main(args) -> int:
     from ..models.predict import generate
     from ..motion.representation import from_invariant
 
+    if Path(args.out).is_dir():
+        raise InputError(f"--out {args.out}: is a folder; give the output file's name, e.g. "
+                         f"{Path(args.out) / 'motion.h5'}")
     model = load_model(args.model)
     if model.normalizer is None:
         raise InputError(f"{args.model}: the model has no normaliser (trained on bare arrays); "
                          f"train it with `fasttrack train CONFIG`")
     if args.frames < 1:
         raise InputError(f"--frames: must be >= 1, got {args.frames}")
+    if args.seed < 0:
+        raise InputError(f"--seed: must be >= 0, got {args.seed}")
     G = model.settings.gibbs_steps if args.gibbs is None else args.gibbs
     tau = model.settings.tau_test if args.tau is None else args.tau
     if G < 1 or not tau > 0:

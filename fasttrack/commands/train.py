@@ -3,7 +3,10 @@
 Writes ``<output>/model.h5`` (atomically) with the parameters, the normaliser, the order, the
 component labels, the resolved config and the versions; checkpoints every
 ``model.checkpoint_every`` epochs to ``<output>/checkpoint.h5``, from which ``--resume``
-continues an interrupted run exactly (same random numbers). Progress goes to stderr.
+continues an interrupted run exactly (same random numbers). ``--resume`` refuses a checkpoint of
+another training (learning settings, training takes or their content changed since,
+:func:`fasttrack.checks.resume_problems`); the checkpoint is removed once the model is written.
+Progress goes to stderr.
 """
 from __future__ import annotations
 
@@ -46,7 +49,16 @@ def main(args) -> int:
         kind = "CRBM" if ms.components == 1 else f"imCRBM-{ms.components}{'L' if ms.labelled else 'U'}"
         _log(f"train: {kind}, H={ms.hidden}, order {ms.order}, CD-{ms.cd_steps}, {ms.epochs} epochs "
              f"-> {out}" + (" (resuming)" if args.resume else ""))
+    from ..models.train import checkpoint_path
+    ck = checkpoint_path(out)
+    if args.resume and ck.is_file():
+        from ..checks import resume_problems
+        changed = resume_problems(cfg, ms, ck)
+        if changed:
+            raise InputError(f"{ck}: --resume: the checkpoint is of another training ({', '.join(changed)} "
+                             f"changed since); restore those settings, or start afresh without --resume")
     model = train_from_data(cfg, ms, out, progress=None if args.quiet else _log, resume=args.resume)
+    ck.unlink(missing_ok=True)          # the model is written: its checkpoint is spent
     last = f"{model.recon[-1]:.4g}" if model.recon.size else "n/a"
     print(f"{out}: {model!r}, final reconstruction error {last}")
     return 0

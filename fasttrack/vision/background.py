@@ -267,14 +267,21 @@ class BackgroundModel:
         return acc.model(var_floor)
 
     @classmethod
-    def from_video(cls, path, grey: bool = False, var_floor: float = 9.0, max_frames: int | None = None):
-        """Learn from every frame (or the first ``max_frames``) of a background-plate video."""
+    def from_video(cls, path, grey: bool = False, var_floor: float = 9.0, max_frames: int | None = None,
+                   frames: int | None = None):
+        """Learn from every frame (or the first ``max_frames``) of a background-plate video.
+
+        A video with fewer readable frames than ``frames`` (what its take says) or than an AVI
+        header says is refused (InputError naming the file and both counts): a cut plate would
+        change the background model without a word.
+        """
         path = Path(path)
         cap = cv2.VideoCapture(str(path))
         if not cap.isOpened():
             raise InputError(f"{path}: cannot open the background video (check the path and that it is "
                              f"a readable video)")
         acc = _Accumulator(grey, str(path))
+        header = int(cap.get(cv2.CAP_PROP_FRAME_COUNT)) if path.suffix.lower() == ".avi" else 0
         try:
             while max_frames is None or acc.n < max_frames:
                 ok, frame = cap.read()
@@ -285,6 +292,13 @@ class BackgroundModel:
             cap.release()
         if acc.n == 0:
             raise InputError(f"{path}: the background video has no readable frames; re-render the plates")
+        want = min(header, max_frames) if max_frames is not None else header
+        if frames is not None and acc.n < frames and (max_frames is None or acc.n < max_frames):
+            raise InputError(f"{path}: the background video has {acc.n} readable frames but the take says {frames} "
+                             f"(file truncated?); render or copy the plates again")
+        if acc.n < want:
+            raise InputError(f"{path}: the background video has {acc.n} readable frames but its header says "
+                             f"{want} (file truncated?); render or copy the plates again")
         return acc.model(var_floor)
 
     # ---------------------------------------------------------------- properties
