@@ -321,3 +321,35 @@ def test_fused_kernel_does_not_depend_on_the_block_partition(labelled):
     assert np.array_equal(outs[0][5], chat[rows, outs[0][0]]) and np.array_equal(outs[0][6], chat[rows, outs[0][3]])
     st = tr.cd_statistics(p, X, Hh, labels, keys, M, 2.0, "blas")
     assert np.array_equal(st.cpos, chat[rows, st.kpos]) and np.array_equal(st.cneg, chat[rows, st.kneg])
+
+
+def test_component_norm_own_divides_each_component_by_its_share():
+    """``component_norm: own``: each component's step is its statistics over n_k = ½(n⁺_k + n⁻_k) windows
+    instead of the batch size (train_step against the batch-normalised step with ε scaled per k)."""
+    p, rng = random_model(3, 4, 6, 1, seed=17)
+    B = 40
+    X, Hh = rng.normal(size=(B, 4)), rng.normal(size=(B, 4))
+    labels = np.r_[np.zeros(25, int), np.ones(10, int), np.full(5, 2)]
+    s_batch = ModelSettings(components=3, hidden=6, cd_steps=2, tau=5.0, lr=0.05, lr_A=0.05, labelled=True)
+    s_own = dataclasses.replace(s_batch, component_norm="own")
+    pa, pb = p.copy(), p.copy()
+    tr.train_step(pa, p.zeros_like(), X, Hh, labels, np.random.default_rng(2), s_batch, 0.0)
+    tr.train_step(pb, p.zeros_like(), X, Hh, labels, np.random.default_rng(2), s_own, 0.0)
+    st = tr.cd_statistics(p, X, Hh, labels, tr.draw_keys(np.random.default_rng(2), B), 2, 5.0)
+    nk = tr.component_shares(st, 3)
+    assert nk.sum() == B and np.all(nk > 0)
+    for name in NAMES:
+        da, db = getattr(pa, name) - getattr(p, name), getattr(pb, name) - getattr(p, name)
+        for k in range(3):
+            np.testing.assert_allclose(db[k], da[k] * B / nk[k], rtol=1e-9, atol=1e-14, err_msg=f"{name}[{k}]")
+
+
+def test_component_norm_leaves_the_crbm_alone():
+    p, rng = random_model(1, 3, 5, 1, seed=18)
+    X, Hh = rng.normal(size=(20, 3)), rng.normal(size=(20, 3))
+    s = ModelSettings(components=1, hidden=5, cd_steps=2, lr=0.05)
+    pa, pb = p.copy(), p.copy()
+    tr.train_step(pa, p.zeros_like(), X, Hh, np.full(20, -1), np.random.default_rng(3), s, 0.0)
+    tr.train_step(pb, p.zeros_like(), X, Hh, np.full(20, -1), np.random.default_rng(3),
+                  dataclasses.replace(s, component_norm="own"), 0.0)
+    assert_params_close(pa, pb, rtol=0, atol=0)

@@ -89,6 +89,9 @@ class ModelSettings:
     momentum: float = bounded(0.9, ge=0, lt=1)
     tau: float = bounded(100.0, gt=0, doc="component temperature during learning")
     gradient: Literal["exact", "code"] = "exact"
+    #: the divisor of a component's statistics: ``batch`` (the paper, Taylor's code: the mini-batch
+    #: size) or ``own`` (its own share of the batch; a departure, fasttrack.models.train)
+    component_norm: Literal["batch", "own"] = "batch"
     weight_decay: float = bounded(0.0, ge=0, doc="L2 decay on W, A, B (Taylor's code: 2e-4)")
     warmup_epochs: int = bounded(0, ge=0, doc="epochs without momentum (Taylor's code: 5)")
     history_noise: float = bounded(0.0, ge=0, doc="std of noise on the history (Taylor's code: 1)")
@@ -107,7 +110,7 @@ class ModelSettings:
 
     #: later additions, left out of artefact stamps at their defaults (fasttrack.experiment.artefacts)
     STAMP_OMIT_AT_DEFAULT: ClassVar[tuple[str, ...]] = ("recipe", "bias_init_scale", "start_noise",
-                                                        "final_mean_field")
+                                                        "final_mean_field", "component_norm")
 
     @classmethod
     def apply_presets(cls, data: dict) -> dict:

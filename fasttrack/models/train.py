@@ -283,6 +283,24 @@ def gradients(params: Params, X, Hh, st: CDStats, gradient: str = "exact") -> Pa
     return g
 
 
+def component_shares(st: CDStats, K: int) -> np.ndarray:
+    """n_k = ½ (n⁺_k + n⁻_k) (K,): the windows of the mini-batch whose positive / negative phase
+    the component k took, averaged over the two phases."""
+    return 0.5 * (np.bincount(st.kpos, minlength=K) + np.bincount(st.kneg, minlength=K)).astype(np.float64)
+
+
+def normalise_per_component(g: Params, st: CDStats, n: int) -> None:
+    """``component_norm: own`` (a departure from the paper, which divides every component's statistics
+    by the batch size n): g_k ← g_k · n / n_k, so that the update of component k is its statistics
+    over its own share n_k of the batch (:func:`component_shares`; components with n_k = 0 have no
+    statistics and are left alone). In place."""
+    nk = component_shares(st, g.K)
+    scale = np.where(nk > 0, n / np.maximum(nk, 1e-300), 1.0)
+    for name in NAMES:
+        arr = getattr(g, name)
+        arr *= scale.reshape((-1,) + (1,) * (arr.ndim - 1))
+
+
 @njit
 def _momentum_step(theta, vel, grad, inv_n, lr, momentum, decay):
     """vel ← μ vel + ε (g/n − λ θ); θ ← θ + vel (flat arrays, in place)."""
@@ -322,6 +340,8 @@ def train_step(params: Params, velocity: Params, X, Hh, labels, rng, s: ModelSet
     with single_blas_thread():           # threaded OpenBLAS starves the fused kernel's workers
         st = cd_statistics(params, X, Hh, labels, keys, s.cd_steps, s.tau, s.kernel, Wt=Wt)
         g = gradients(params, X, Hh, st, s.gradient)
+        if s.component_norm == "own" and params.K > 1:
+            normalise_per_component(g, st, X.shape[0])
         apply_update(params, velocity, g, X.shape[0], s.lr, s.lr_A, momentum, s.weight_decay)
     return st.recon_error(X)
 
