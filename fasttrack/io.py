@@ -71,3 +71,13 @@ def is_number(text: str) -> bool:
         return True
     except ValueError:
         return False
+
+
+def require_line_end(path, text: str) -> None:
+    """Refuse text whose last line has no line end: a file cut mid-line (its last number may be cut
+    short and still read as a number) cannot be told from a whole one otherwise."""
+    from .errors import InputError
+    tail = text.rstrip(" \t")
+    if tail and tail[-1] not in "\r\n":
+        raise InputError(f"{path}: line {len(text.splitlines())}: the last line has no line end (file cut "
+                         f"mid-line?); if the file is whole, end it with a newline")
