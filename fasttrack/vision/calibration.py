@@ -39,7 +39,7 @@ import numpy as np
 import yaml
 
 from ..errors import InputError
-from ..io import atomic_path
+from ..io import atomic_path, require_line_end, to_float
 from .camera import Camera
 
 CAL_GROUPS = (("fc", 2), ("cc", 2), ("alpha_c", 1), ("kc", 5), ("R", 9), ("T", 3))
@@ -78,6 +78,7 @@ def read_cal(path, width: int = HUMANEVA_SIZE[0], height: int = HUMANEVA_SIZE[1]
         raise InputError(f"{path}: cannot read calibration file ({e.__class__.__name__}); expected text "
                          f"with {CAL_LAYOUT}")
     toks = _tokens(text)
+    require_line_end(path, text)
     values = []
     group_at = []   # group name of each position
     for g, n in CAL_GROUPS:
@@ -87,7 +88,7 @@ def read_cal(path, width: int = HUMANEVA_SIZE[0], height: int = HUMANEVA_SIZE[1]
             raise InputError(f"{path}: line {line}: unexpected extra number {tok!r} after T; a .cal file "
                              f"holds exactly {CAL_COUNT} numbers: {CAL_LAYOUT}")
         try:
-            v = float(tok)
+            v = to_float(tok)
         except ValueError:
             raise InputError(f"{path}: line {line}: {tok!r} is not a number (expected {group_at[k]} of "
                              f"{CAL_LAYOUT})") from None
