@@ -40,7 +40,7 @@ import numpy as np
 
 from ..body.model import DOF, DOF_LOWER, DOF_UPPER, N_DOF, ROOT_YAW, SEGMENTS, rest_pose
 from ..errors import InputError
-from ..io import is_number
+from ..io import is_number, require_line_end, to_float
 from ..vision.camera import pixel_rays
 
 #: initial rows used from a file of poses (the first ones)
@@ -59,13 +59,15 @@ MAX_CONDITION = 1e8
 
 def _read_csv(path: Path) -> np.ndarray:
     rows = []
-    for n, line in enumerate(path.read_text().splitlines(), start=1):
+    text_all = path.read_text(errors="replace")
+    require_line_end(path, text_all)
+    for n, line in enumerate(text_all.splitlines(), start=1):
         text = line.split("#", 1)[0].strip()
         if not text:
             continue
         items = [t for t in (text.split(",") if "," in text else text.split())]
         try:
-            vals = [float(t) for t in items]
+            vals = [to_float(t) for t in items]
         except ValueError:
             if not rows and all(not is_number(t) for t in items):
                 continue                                # a header line
