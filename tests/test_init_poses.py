@@ -53,7 +53,7 @@ def test_every_format_reads_the_same_poses(tmp_path):
     text = "# initial poses\n" + ",".join(f"dof{i}" for i in range(40)) + "\n"
     text += "\n".join(",".join(repr(float(v)) for v in row) for row in x) + "\n\n"
     (tmp_path / "p.csv").write_text(text)
-    (tmp_path / "w.csv").write_text("\n".join(" ".join(repr(float(v)) for v in row) for row in x))
+    (tmp_path / "w.csv").write_text("\n".join(" ".join(repr(float(v)) for v in row) for row in x) + "\n")
     for name in ("p.npy", "p.h5", "p.csv", "w.csv"):
         np.testing.assert_array_equal(read_pose_file(tmp_path / name), x)
     np.save(tmp_path / "one.npy", x[0])                        # a single pose is one row
