@@ -19,6 +19,7 @@ import h5py
 import numba
 import numpy as np
 
+from fasttrack.config import dump_config
 from fasttrack.io import atomic_path, write_text
 
 from fasttrack.experiment.plan import Job  # the real job key: the sweep must see the same
@@ -39,6 +40,7 @@ def prepare(cfg, progress=None):
     if progress:
         progress("writing the shared table")
     out.mkdir(parents=True, exist_ok=True)
+    write_text(out / "config.yaml", dump_config(cfg))          # a run folder, as the real prepare makes
     with open(out / "prepare.log", "a") as f:
         f.write("prepare\n")
     table = out / "prepared.json"

@@ -10,9 +10,10 @@ from fasttrack.config import from_dict
 from fasttrack.errors import InputError
 from fasttrack.tracking.dynamics import BaselineDynamics, Dynamics
 from fasttrack.tracking.dynamics import gaussian_diffusion
-from fasttrack.tracking.filters import (ANNEAL_STAGES, SIR, AnnealedPF, _ess_fraction, _ess_fraction_approx,
-                                        anneal_beta, anneal_beta_reference, make_filter, run_filter, take,
-                                        weighted_counts, weighted_mean, weighted_variance)
+from fasttrack.experiment.runner import Stopwatch
+from fasttrack.tracking.beta import _ess_fraction, _ess_fraction_approx, anneal_beta, anneal_beta_reference
+from fasttrack.tracking.filters import (SIR, AnnealedPF, make_filter, run_filter, take, weighted_counts,
+                                        weighted_mean, weighted_variance)
 from fasttrack.tracking.settings import TrackerSettings
 from fasttrack.tracking.weights import Weights
 
@@ -280,13 +281,22 @@ def test_diffusion_draws_the_same_numbers_as_the_plain_formula():
     assert got is not x and not np.shares_memory(got, x)
 
 
-def test_annealed_step_times_its_stages():
-    filt = AnnealedPF(BaselineDynamics(0.1), layers=3)
-    rng = np.random.default_rng(0)
-    p = filt.start(np.zeros(2), 40, rng)
-    for _ in range(2):
-        p, _ = filt.step(p, lambda x: -(x ** 2).sum(axis=1), rng)
-    assert tuple(filt.seconds) == ANNEAL_STAGES and all(v > 0 for v in filt.seconds.values())
+@pytest.mark.parametrize("kind", ["sir", "annealed"])
+def test_a_stopwatch_around_dynamics_and_likelihood_changes_no_number(kind):
+    def loglik(x):
+        return -(x ** 2).sum(axis=1)
+
+    def make(dyn):
+        return AnnealedPF(dyn, layers=3) if kind == "annealed" else SIR(dyn)
+
+    plain = run_filter(make(BaselineDynamics(0.1)), np.zeros((2, 2)), 40, [loglik] * 3, np.random.default_rng(0))
+    watch = Stopwatch()
+    timed = run_filter(make(watch.dynamics(BaselineDynamics(0.1))), np.zeros((2, 2)), 40,
+                       [watch.likelihood(loglik)] * 3, np.random.default_rng(0))
+    np.testing.assert_array_equal(timed.estimates, plain.estimates)
+    np.testing.assert_array_equal(timed.ess, plain.ess)
+    assert watch.seconds["predict"] > 0 and watch.seconds["likelihood"] > 0
+    assert not hasattr(make(BaselineDynamics(0.1)), "seconds")          # the filter holds no clock
 
 
 def test_annealed_filter_recovers_a_static_state():

@@ -282,7 +282,8 @@ def _time_rows(rows, frames: int) -> None:
 
 def run(args) -> None:
     from ..tracking.dynamics import BaselineDynamics
-    from ..tracking.filters import SIR, AnnealedPF, anneal_beta_reference
+    from ..tracking.beta import anneal_beta_reference
+    from ..tracking.filters import SIR, AnnealedPF
     from ..tracking.prior_dynamics import PriorDynamics
     from ..tracking.scoring import PoseLikelihood
     from ..tracking.settings import DiffusionSettings
@@ -303,10 +304,11 @@ def run(args) -> None:
         return SIR(t), t
 
     def annealed(dyn, reference=False):
-        f = AnnealedPF(dyn, layers=5)
+        t = _Timed(dyn)                     # the filter holds no clock: β and resampling are the rest
+        f = AnnealedPF(t, layers=5)
         if reference:
             f._beta = anneal_beta_reference
-        return f, None
+        return f, t
 
     models = {K: _random_model(K, 1, rng) for K in ((1,) if quick else (1, 10))}
     half_label = f"1/2 res {settings_label(half)}"

@@ -1,8 +1,11 @@
 """The artefacts of an experiment and every rule that decides whether a cached one is reused.
 
-Each artefact under ``cfg.output`` is made by one ``ensure_*`` function and reused while its
-*stamp* — a short hash of the settings that would make it now — equals the stamp stored beside it
-(``<file>.stamp``, or the ``stamp`` attribute of a job file):
+Each artefact under ``cfg.output`` is made by one ``ensure_*`` function and reused only while
+(1) its *stamp* — a short hash of the settings that would make it now — equals the stamp stored
+beside it (``<file>.stamp``, or the ``stamp`` attribute of a job file), (2) the content digests of
+the files it was made from equal the recorded ones (:mod:`.digests`; recorded on the stamp file's
+second line, or the ``inputs`` attribute of a job file), and (3) it opens and reads. Otherwise it is
+made again, with a one-line notice saying why when it was there:
 
     artefact                     made by                stamped on
     models/<stamp>.h5            ensure_model           ModelSettings less PREDICTION_ONLY, data.train, data.fps
@@ -10,6 +13,15 @@ Each artefact under ``cfg.output`` is made by one ``ensure_*`` function and reus
     observations.h5              ensure_observations    observe, the take's stamp (or data.take's path)
     jobs/<key>.h5                runner.run_job         job_stamp: method, prior, tracker_stamp_part, likelihood,
                                                         observe, the take, seeds, cameras
+
+    artefact                     its input files (content digests)
+    models/<stamp>.h5            every file of data.train (mocap, skeletons, labels, maps)
+    take/                        every file of data.test and data.join
+    observations.h5              the take's rig.json, video/, background/, calibration/
+    jobs/<key>.h5                observations.h5, the take's files with truth.h5, the method's model files
+
+Artefacts made before content digests were recorded (a stamp file of one line, a job file without
+``inputs``) are adopted: their digests are recorded on first reuse, so existing runs stay current.
 
 The rules that keep old artefacts current when settings are added all live here:
 :func:`stamped_dict` leaves out, while they hold their default, the fields a settings class lists in
@@ -29,15 +41,15 @@ from pathlib import Path
 import h5py
 
 from ..config import _merge, dump_config, from_dict, to_dict
-from ..errors import InputError
+from ..errors import FasttrackError, InputError
 from ..io import write_text
 from ..models.io import load_model
 from ..models.settings import ModelSettings
-from ..models.train import train_from_data
-from ..studio.take import render_take
+from ..studio.take import load_take_folder, render_take
 from ..tracking.initial import initial_poses_from_file, read_pose_file
 from ..tracking.methods import MethodSpec
 from ..vision.observe import write_observations
+from .digests import Digests, files_in, take_files
 from .plan import Job, job_path, method_by_name, methods_of
 from .takes import load_take, take_body, take_dir
 
@@ -75,20 +87,112 @@ def stamp(*parts) -> str:
     return hashlib.sha1(text.encode()).hexdigest()[:12]
 
 
+def read_record(path: Path) -> tuple[str | None, dict | None]:
+    """(stamp, recorded input digests or None) stored in ``<path>.stamp``; (None, None) if absent."""
+    p = Path(str(path) + ".stamp")
+    try:
+        lines = p.read_text().splitlines()
+    except (OSError, UnicodeDecodeError):
+        return None, None
+    inputs = None
+    if len(lines) > 1:
+        try:
+            inputs = json.loads(lines[1])
+        except ValueError:
+            inputs = {"unreadable": "record"}
+    return (lines[0].strip() if lines else None), inputs
+
+
 def read_stamp(path: Path) -> str | None:
     """The stamp stored in ``<path>.stamp``, or None."""
-    p = Path(str(path) + ".stamp")
-    return p.read_text().strip() if p.is_file() else None
+    return read_record(path)[0]
 
 
-def write_stamp(path: Path, value: str) -> None:
-    """Store ``value`` in ``<path>.stamp`` (atomically)."""
-    write_text(Path(str(path) + ".stamp"), value + "\n")
+def write_stamp(path: Path, value: str, inputs: dict | None = None) -> None:
+    """Store ``value`` (and the input digests) in ``<path>.stamp`` (atomically)."""
+    text = value + "\n" + (json.dumps(inputs, sort_keys=True) + "\n" if inputs is not None else "")
+    write_text(Path(str(path) + ".stamp"), text)
 
 
 def is_fresh(path: Path, value: str) -> bool:
-    """True iff ``path`` exists and was made by settings with stamp ``value``."""
+    """True iff ``path`` exists and was made by settings with stamp ``value`` (inputs not checked)."""
     return Path(path).exists() and read_stamp(path) == value
+
+
+def changed_input(recorded: dict, now: dict) -> str | None:
+    """The first input file whose digest differs between ``recorded`` and ``now`` (None: the same)."""
+    for k in sorted(set(recorded) | set(now)):
+        if recorded.get(k) != now.get(k):
+            return k
+    return None
+
+
+def is_current(path: Path, value: str, inputs: dict, what: str, progress, check=None) -> bool:
+    """True iff the artefact at ``path`` may be reused: stamp ``value``, the recorded input digests
+    equal ``inputs``, and ``check(path)`` (a reason it cannot be read, or None) finds nothing.
+
+    When it is there but not reusable for its inputs or its content, ``progress`` gets one line
+    saying why. A record without digests (made before they were kept) is adopted: ``inputs`` is
+    recorded now.
+    """
+    path = Path(path)
+    if not path.exists():
+        return False
+    st, recorded = read_record(path)
+    if st != value:
+        return False
+    if recorded is not None and recorded != inputs:
+        progress(f"{what}: input {changed_input(recorded, inputs)} changed since it was made; making it again")
+        return False
+    if check is not None:
+        reason = check(path)
+        if reason:
+            progress(f"{what}: cannot be read ({reason}); making it again")
+            return False
+    if recorded is None:
+        write_stamp(path, value, inputs)
+    return True
+
+
+def _reason(exc: BaseException) -> str:
+    """A one-line reason from an exception (its message, first 160 characters)."""
+    text = " ".join(str(exc).split()) or type(exc).__name__
+    return text[:160]
+
+
+def unreadable_model(path: Path) -> str | None:
+    """Why model.h5 at ``path`` cannot be read, or None."""
+    try:
+        load_model(path)
+    except (FasttrackError, OSError, KeyError, ValueError, TypeError) as e:
+        return _reason(e)
+    return None
+
+
+def unreadable_take(truth: Path) -> str | None:
+    """Why the take folder of ``truth`` (its truth.h5) cannot be read, or None."""
+    try:
+        load_take_folder(Path(truth).parent)
+    except (FasttrackError, OSError, KeyError, ValueError, TypeError) as e:
+        return _reason(e)
+    return None
+
+
+def unreadable_observations(path: Path) -> str | None:
+    """Why observations.h5 cannot be read (its layout, its first and last frames), or None."""
+    try:
+        with h5py.File(path, "r") as f:
+            fg, dt = f["fg"], f["edge_dt"]
+            names = [str(n) for n in f.attrs["cameras"]]
+            float(f.attrs["scale"])
+            if fg.shape != dt.shape or fg.ndim != 4 or fg.shape[0] < 1 or fg.shape[1] != len(names):
+                return f"datasets of shapes {fg.shape} and {dt.shape} for {len(names)} cameras"
+            for t in (0, fg.shape[0] - 1):
+                fg[t]
+                dt[t]
+    except (OSError, KeyError, ValueError, TypeError) as e:
+        return _reason(e)
+    return None
 
 
 # ----------------------------------------------------------------------------------------------
@@ -120,13 +224,15 @@ def ensure_model(cfg, ms, progress=log) -> Path:
     """Train (or reuse) the prior for ModelSettings ``ms`` on ``cfg.data.train``; returns model.h5's path."""
     path = model_path(cfg, ms)
     st = training_stamp(cfg, ms)
-    if is_fresh(path, st):
+    inputs = Digests(cfg.output).of(files_in(cfg.data.train))
+    if is_current(path, st, inputs, f"model {path.name}", progress, unreadable_model):
         progress(f"model {path.name}: reusing (K={ms.components}, order {ms.order})")
         return path
     progress(f"model {path.name}: training K={ms.components}, order {ms.order}, H={ms.hidden}, "
              f"{ms.epochs} epochs")
-    train_from_data(cfg, ms, path, progress=progress)
-    write_stamp(path, st)
+    from ..checks import train_for_run      # resumes or removes an interrupted run's checkpoint
+    train_for_run(cfg, ms, path, progress=progress)
+    write_stamp(path, st, inputs)
     return path
 
 
@@ -168,12 +274,13 @@ def ensure_take(cfg, progress=log) -> Path:
                              f"render one with fasttrack render or lay out video/, background/, calibration/")
         return folder
     st = take_stamp(cfg)
-    if is_fresh(folder / "truth.h5", st):
+    inputs = Digests(cfg.output).of(files_in(cfg.data.test, getattr(cfg.data, "join", None)))
+    if is_current(folder / "truth.h5", st, inputs, f"take {folder}", progress, unreadable_take):
         progress(f"take {folder}: reusing")
         return folder
     progress(f"take {folder}: rendering")
     render_take(cfg, folder, progress=progress)
-    write_stamp(folder / "truth.h5", st)
+    write_stamp(folder / "truth.h5", st, inputs)
     return folder
 
 
@@ -191,14 +298,20 @@ def ensure_observations(cfg, progress=log) -> Path:
     """Compute (or reuse) observations.h5 from the take's video and plates."""
     path = observations_path(cfg)
     st = observations_stamp(cfg)
-    if is_fresh(path, st):
+    inputs = observations_inputs(cfg)
+    if is_current(path, st, inputs, f"observations {path.name}", progress, unreadable_observations):
         progress(f"observations {path.name}: reusing")
         return path
     take = load_take(take_dir(cfg))
     write_observations(path, take.cameras, [take.videos[c.name] for c in take.cameras],
                        [take.plates[c.name] for c in take.cameras], cfg.observe, progress)
-    write_stamp(path, st)
+    write_stamp(path, st, inputs)
     return path
+
+
+def observations_inputs(cfg) -> dict:
+    """Digests of the take files observations.h5 is made from (rig, video, plates, calibration)."""
+    return Digests(cfg.output).of(p for p in take_files(take_dir(cfg)) if p.name != "truth.h5")
 
 
 def check_init(cfg) -> None:
@@ -286,16 +399,46 @@ def job_stamp(cfg, job: Job) -> str:
     return stamp(*parts)
 
 
-def job_is_current(cfg, job: Job) -> bool:
-    """True iff the job's file exists and was made with the settings the config gives now."""
+def job_inputs(cfg, job: Job) -> dict:
+    """Digests of the files a job reads: observations.h5, the take's files, the method's model files."""
+    models = [p for p in method_models(cfg, method_by_name(cfg, job.method)) if p is not None]
+    return Digests(cfg.output).of([observations_path(cfg), *take_files(take_dir(cfg)), *models])
+
+
+def job_is_current(cfg, job: Job, progress=None) -> bool:
+    """True iff the job's file exists, reads, and was made with the settings and inputs of now.
+
+    ``progress`` (if given) gets a line for a job file that is there but unreadable or made from
+    other input files. A job file without recorded inputs (made before they were kept) is adopted.
+    """
     path = job_path(cfg, job)
     if not path.exists():
         return False
+    say = progress or (lambda text: None)
     try:
         with h5py.File(path, "r") as f:
-            return f.attrs.get("stamp") == job_stamp(cfg, job)
-    except OSError:
+            if f.attrs.get("stamp") != job_stamp(cfg, job):
+                return False
+            recorded = f.attrs.get("inputs")
+    except (OSError, KeyError, ValueError) as e:
+        say(f"job {job.key}: cannot be read ({_reason(e)}); running it again")
         return False
+    now = job_inputs(cfg, job)
+    if recorded is None:
+        try:
+            with h5py.File(path, "r+") as f:
+                f.attrs["inputs"] = json.dumps(now, sort_keys=True)
+        except OSError:
+            pass
+        return True
+    try:
+        recorded = json.loads(recorded)
+    except ValueError:
+        recorded = {}
+    if recorded != now:
+        say(f"job {job.key}: input {changed_input(recorded, now)} changed since it ran; running it again")
+        return False
+    return True
 
 
 def finished_jobs(cfg, jobs) -> list[Path]:

@@ -13,6 +13,7 @@ its job carries estimates and ESS, and says that the errors were skipped.
 from __future__ import annotations
 
 import dataclasses
+import json
 import time
 from pathlib import Path
 
@@ -35,8 +36,8 @@ from ..tracking.prior_dynamics import PriorDynamics
 from ..tracking.scoring import PoseLikelihood
 from ..vision.observe import StoredObservations
 from . import artefacts
-from .artefacts import (PREDICTION_ONLY, job_is_current, job_stamp, log, method_models, model_settings,
-                        observations_path)
+from .artefacts import (PREDICTION_ONLY, job_inputs, job_is_current, job_stamp, log, method_models,
+                        model_settings, observations_path)
 from .collect import JOB_FORMAT, collect
 from .plan import Job, job_path, method_by_name, plan_jobs
 from .takes import has_truth, load_take, take_body, take_dir
@@ -70,30 +71,43 @@ def make_dynamics(cfg, method: MethodSpec, models: tuple):
                          fallback_share=share, fallback_std=cfg.tracker.diffusion.std())
 
 
-class Timer:
-    """Accumulated seconds per stage name."""
+class Stopwatch:
+    """Wall seconds per stage, accumulated around the calls a filter makes into what it is given.
 
-    def __init__(self):
-        self.seconds: dict[str, float] = {}
+    ``dynamics(dyn)`` times ``propagate`` and ``diffuse`` under "predict"; ``likelihood(loglik)``
+    times a frame's likelihood under "likelihood". The filter itself holds no clock, so its step
+    reads as the algorithm; the rest of a step (β, resampling, estimates) is total − both.
+    """
 
-    def wrap(self, name, fn):
+    def __init__(self, clock=time.perf_counter):
+        self.clock = clock
+        self.seconds: dict[str, float] = {"predict": 0.0, "likelihood": 0.0}
+
+    def wrap(self, name: str, fn):
+        """``fn`` with its wall time added to ``seconds[name]``."""
         def timed(*a, **k):
-            t0 = time.perf_counter()
+            t0 = self.clock()
             try:
                 return fn(*a, **k)
             finally:
-                self.seconds[name] = self.seconds.get(name, 0.0) + time.perf_counter() - t0
+                self.seconds[name] = self.seconds.get(name, 0.0) + self.clock() - t0
         return timed
+
+    def dynamics(self, dyn) -> "TimedDynamics":
+        return TimedDynamics(dyn, self)
+
+    def likelihood(self, loglik):
+        return self.wrap("likelihood", loglik)
 
 
 class TimedDynamics:
-    """A dynamics whose propagate/diffuse time is accumulated under 'predict'."""
+    """A dynamics whose propagate/diffuse time goes to its stopwatch's "predict"."""
 
-    def __init__(self, dyn, timer: Timer):
+    def __init__(self, dyn, watch: Stopwatch):
         self.dyn = dyn
         self.init = dyn.init
-        self.propagate = timer.wrap("predict", dyn.propagate)
-        self.diffuse = timer.wrap("predict", dyn.diffuse)
+        self.propagate = watch.wrap("predict", dyn.propagate)
+        self.diffuse = watch.wrap("predict", dyn.diffuse)
         self.components = getattr(dyn, "components", 1)
 
 
@@ -135,12 +149,11 @@ def track(cfg, method: MethodSpec, models: tuple, observations: StoredObservatio
     ground truth). Returns a dict of per-frame arrays (estimates (T',40), ess, posterior (T',K),
     frame index, the initial poses) and the stage timings.
     """
-    timer = Timer()
+    watch = Stopwatch()
     dyn = make_dynamics(cfg, method, models)
     K = int(getattr(dyn, "components", 1))
-    tdyn = TimedDynamics(dyn, timer)
     tracker = cfg.tracker if method.filter is None else dataclasses.replace(cfg.tracker, filter=method.filter)
-    filt = make_filter(tracker, tdyn)
+    filt = make_filter(tracker, watch.dynamics(dyn))
     T = observations.n_frames if truth_poses is None else min(observations.n_frames, truth_poses.shape[0])
     if frames is not None:
         T = min(T, int(frames))
@@ -155,7 +168,7 @@ def track(cfg, method: MethodSpec, models: tuple, observations: StoredObservatio
     lik = PoseLikelihood(body, cfg.likelihood)
 
     def loglik_at(t):
-        return lik.bind(observations[t])
+        return watch.likelihood(lik.bind(observations[t]))
 
     frames_idx = np.arange(n0, T)
     posterior = np.zeros((len(frames_idx), K))
@@ -173,13 +186,10 @@ def track(cfg, method: MethodSpec, models: tuple, observations: StoredObservatio
     rng = np.random.default_rng([int(cfg.seed), int(seed)])
     res = run_filter(filt, init_poses, cfg.tracker.particles, (loglik_at(t) for t in frames_idx), rng,
                      on_frame=on_frame)
-    total = time.perf_counter() - t_start
-    timer.seconds["total"] = total
-    timer.seconds["kinematics"] = lik.seconds["kinematics"]
-    timer.seconds["likelihood"] = lik.seconds["kinematics"] + lik.seconds["likelihood"]
-    timer.seconds["resample_other"] = total - timer.seconds.get("predict", 0) - timer.seconds["likelihood"]
+    seconds = dict(watch.seconds, total=time.perf_counter() - t_start)
+    seconds["resample_other"] = seconds["total"] - seconds["predict"] - seconds["likelihood"]
     return dict(frames=frames_idx, estimates=res.estimates, ess=res.ess, posterior=posterior,
-                degenerate=res.degenerate, init_poses=init_poses, init=init_text), timer.seconds
+                degenerate=res.degenerate, init_poses=init_poses, init=init_text), seconds
 
 
 # ----------------------------------------------------------------------------------------------
@@ -189,8 +199,9 @@ def track(cfg, method: MethodSpec, models: tuple, observations: StoredObservatio
 def run_job(cfg, job: Job, threads: int = 0, progress=log) -> Path:
     """Track one job and write ``jobs/<key>.h5`` atomically (skipped if it is current)."""
     out = job_path(cfg, job)
-    if job_is_current(cfg, job):
+    if job_is_current(cfg, job, progress):
         return out
+    inputs = job_inputs(cfg, job)
     set_threads(threads or cfg.tracker.threads or cfg.threads)
     method = method_by_name(cfg, job.method)
     take = load_take(take_dir(cfg))
@@ -221,7 +232,7 @@ def run_job(cfg, job: Job, threads: int = 0, progress=log) -> Path:
         f.attrs.update(method=job.method, seed=job.seed, cameras=list(job.cameras), key=job.key,
                        format=JOB_FORMAT, version=__version__, particles=cfg.tracker.particles,
                        stamp=job_stamp(cfg, job), has_truth=merr is not None, init=init_text,
-                       config=dump_config(cfg))
+                       config=dump_config(cfg), inputs=json.dumps(inputs, sort_keys=True))
     if merr is not None:
         progress(f"  {job.key}: mean error {merr.mean():.1f} mm, {seconds['total']:.1f} s")
     else:
