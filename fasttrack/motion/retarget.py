@@ -292,16 +292,21 @@ def unwrap_into_limits(poses: np.ndarray) -> np.ndarray:
 
 #: cost per radian·frame of leaving a joint limit, against the squared steps (rad²) of the path
 LIMIT_COST = 1.0
-#: the 2π shifts tried per angle and frame
+#: cost per second of a 3-DoF joint on its non-principal Euler branch (|middle angle| > π/2): where
+#: both branches lie inside the limits, the path returns to the principal one (same posture, same
+#: angles) when a switch (steps of about π in the outer angles, cost ≈ 2π²) pays off within seconds
+ALT_BRANCH_COST = 5.0
+#: the 2π shifts tried per angle and frame, and the passes (each can undo one more turn)
 SHIFTS = (-1, 0, 1)
+MAX_PASSES = 8
 
 
 @njit
-def _limit_path(cand, lower, upper, limit_cost, shifts, out_state):
+def _limit_path(cand, pen, lower, upper, limit_cost, shifts, out_state):
     """Viterbi over states (branch b, shifts k_i): cand (F,B,n) values, state value cand[t,b] + 2π k.
 
-    cost = Σ_t limit_cost·violation(t) + Σ_t ‖Δ_t‖² with every |Δ_t,i| ≤ π (else not allowed), plus
-    1e-9 per frame off state 0 (branch 0, no shift: the series as given) to break ties towards it.
+    cost = Σ_t limit_cost·violation(t) + pen[t,b] + Σ_t ‖Δ_t‖² with every |Δ_t,i| ≤ π (else not allowed),
+    plus 1e-9 per frame off state 0 (branch 0, no shift: the series as given) to break ties towards it.
     """
     F, B, n = cand.shape
     K = shifts.shape[0]
@@ -330,7 +335,7 @@ def _limit_path(cand, lower, upper, limit_cost, shifts, out_state):
                     v += lower[i] - x
                 elif x > upper[i]:
                     v += x - upper[i]
-            own = limit_cost * v + (0.0 if s == zero_k else 1e-9)
+            own = limit_cost * v + pen[t, b] + (0.0 if s == zero_k else 1e-9)
             if t == 0:
                 new[s] = own
                 back[t, s] = -1
@@ -370,7 +375,7 @@ def _violation(x, lo, hi):
     return np.maximum(lo - x, 0.0) + np.maximum(x - hi, 0.0)
 
 
-def continuous_into_limits(poses: np.ndarray, others: dict) -> np.ndarray:
+def continuous_into_limits(poses: np.ndarray, others: dict, fps: float = 30.0) -> np.ndarray:
     """Per joint leaving its limits: the path of equivalent angle sets (module docstring) that leaves them least.
 
     ``others`` maps a 3-DoF joint's DoF indices (tuple) to its other Euler branch (F,3); every other
@@ -390,27 +395,38 @@ def continuous_into_limits(poses: np.ndarray, others: dict) -> np.ndarray:
             continue
         cur = x[:, ix_a]
         before = _violation(cur, lo, hi).sum()
-        if before <= 0.0:
-            continue
-        if oth is None:
-            cand = cur[:, None, :]
-        else:
-            near = oth + two_pi * np.round((cur - oth) / two_pi)
-            cand = np.stack([cur, near], axis=1)
-        state = np.empty(x.shape[0], dtype=np.int64)
-        _limit_path(np.ascontiguousarray(cand), np.ascontiguousarray(lo), np.ascontiguousarray(hi),
-                    LIMIT_COST, shifts, state)
-        K, n = len(SHIFTS), len(ix)
-        nk = K ** n
-        b = state // nk
-        r = state % nk
-        ks = np.empty((x.shape[0], n))
-        for i in range(n - 1, -1, -1):
-            ks[:, i] = shifts[r % K]
-            r //= K
-        path = cand[np.arange(x.shape[0]), b] + two_pi * ks
-        if _violation(path, lo, hi).sum() < before - 1e-9:
-            x[:, ix_a] = path
+        for _ in range(MAX_PASSES):        # each pass undoes up to one more turn of winding
+            if before <= 0.0:
+                break
+            if oth is None:
+                cand = cur[:, None, :]
+            else:
+                near = oth + two_pi * np.round((cur - oth) / two_pi)
+                cand = np.stack([cur, near], axis=1)
+            pen = np.zeros(cand.shape[:2])
+            if oth is not None:
+                pen[np.abs(wrap(cand[:, :, 1])) > 0.5 * np.pi + 1e-9] = ALT_BRANCH_COST / fps
+            state = np.empty(x.shape[0], dtype=np.int64)
+            _limit_path(np.ascontiguousarray(cand), pen, np.ascontiguousarray(lo), np.ascontiguousarray(hi),
+                        LIMIT_COST, shifts, state)
+            K, n = len(SHIFTS), len(ix)
+            nk = K ** n
+            b = state // nk
+            r = state % nk
+            ks = np.empty((x.shape[0], n))
+            for i in range(n - 1, -1, -1):
+                ks[:, i] = shifts[r % K]
+                r //= K
+            path = cand[np.arange(x.shape[0]), b] + two_pi * ks
+            after = _violation(path, lo, hi).sum()
+            if not after < before - 1e-9:
+                break
+            cur, before = path, after
+            if oth is not None:            # the other branch of the new path's frames
+                oth = np.where((b == 1)[:, None], x[:, ix_a], oth)
+                x[:, ix_a] = path
+            else:
+                x[:, ix_a] = path
     return x
 
 
@@ -551,7 +567,7 @@ def retarget(clip: Clip) -> Retargeted:
 
     poses = unwrap_into_limits(poses)
     # the other branch, unwrapped alongside (continuous_into_limits brings it next to the series)
-    poses = continuous_into_limits(poses, others)
+    poses = continuous_into_limits(poses, others, clip.fps)
     body = _body(off, head_len, lengths)
     truth = np.stack([m[k] for k in MARKER_POINT], axis=1)
     Rk, tk = forward_kinematics(poses, body)

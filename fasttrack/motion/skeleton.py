@@ -411,7 +411,7 @@ def leading_tpose_frames(clip: Clip) -> int:
 
     T-pose-like: both upper arms within :data:`TPOSE_ARM_DEG` of horizontal (skeletons of a known
     family), else the pose within :data:`TPOSE_REST_DEG` of the rest pose. The run counts only when
-    the root-relative joint displacement from its last frame to the next exceeds
+    the pelvis-relative joint displacement from its last frame to the next exceeds
     :data:`TPOSE_JUMP_RATIO` × the median per-frame displacement of the following motion (and
     :data:`TPOSE_JUMP_MM`): a take that starts with arms raised and moves on smoothly keeps its frames.
     """
@@ -426,7 +426,11 @@ def leading_tpose_frames(clip: Clip) -> int:
         n += 1
     if n == 0:
         return 0
-    q = p - p[:, :1]                    # root-relative joint positions
+    base = 0
+    if clip.skeleton.family:            # the pelvis, not a static root above it
+        from .families import resolve_points
+        base = resolve_points(clip.skeleton, ("pelvis",), clip.source)["pelvis"][0]
+    q = p - p[:, base:base + 1]         # pelvis-relative joint positions
     disp = np.linalg.norm(q[1:] - q[:-1], axis=2).mean(axis=1)   # (F-1,) mean joint displacement
     after = disp[n: n + max(int(clip.fps), 10)]
     if after.size == 0:
