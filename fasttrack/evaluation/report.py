@@ -25,6 +25,33 @@ from ..io import write_text
 from .metrics import MethodErrors, mean_std
 
 
+class HealthRow(NamedTuple):
+    """Tracking health of one method over its runs (counts summed over runs)."""
+    method: str
+    runs: int
+    frames: int                   # tracked frames per run
+    low_ess: int                  # frames with ESS below ``ess_fraction`` · P
+    degenerate: int               # frames where every weight was zero (log-weight −inf)
+    no_foreground: int            # frames with no foreground pixel in any of the job's cameras
+    stopped: int                  # runs stopped early because the person was lost
+
+
+HEALTH_NOTE = ("Frames counted over all runs. Where every weight was zero the filter kept the predicted "
+               "particles with uniform weights (the estimate is their mean) and resampled them.")
+
+
+def health_lines(rows: Sequence[HealthRow], ess_fraction: float) -> list[str]:
+    """The "Health" section: one row per method with any unhealthy frame (none: no section)."""
+    bad = [r for r in rows if r.low_ess or r.degenerate or r.no_foreground or r.stopped]
+    if not bad:
+        return []
+    table = _table(["Method", "Runs", "Frames per run", f"ESS < {ess_fraction:.0%} of P", "All weights zero",
+                    "No foreground", "Runs stopped"],
+                   [[r.method, str(r.runs), str(r.frames), str(r.low_ess), str(r.degenerate), str(r.no_foreground),
+                     str(r.stopped)] for r in bad])
+    return ["## Health", ""] + table + ["", HEALTH_NOTE, ""]
+
+
 class TrackSummary(NamedTuple):
     """What a take without ground truth can say of a method: runs, tracked frames, ESS (mean, std over runs, min)."""
     method: str
@@ -76,17 +103,18 @@ def _check_segments(segments, T: int) -> list[tuple[str, int, int]]:
 def render_report(methods: Sequence[MethodErrors], title: str = "Tracking results", segments=(),
                   lost_mm: float | None = None, lost_frames: int | None = None, notes: Sequence[str] = (),
                   figures: Sequence[tuple[str, str]] = (), config_text: str | None = None,
-                  frame_offset: int = 0, tracks: Sequence[TrackSummary] = ()) -> str:
+                  frame_offset: int = 0, tracks: Sequence[TrackSummary] = (), health: Sequence[str] = ()) -> str:
     """The markdown text of the report (see the module docstring). ``figures`` are (caption, relative path).
 
     ``segments`` index the error arrays (0 = first tracked frame); column headings show them as
     video frame numbers, ``frame_offset`` + index (the plots' ``frame_offset``). With no
     ``methods`` (a take without ground truth) ``tracks`` must list the methods' summaries.
+    ``health``: the lines of :func:`health_lines` (placed before the figures).
     """
     if not methods and not tracks:
         raise ValueError("render_report needs at least one method (or, without ground truth, its tracks)")
     if not methods:
-        lines = [f"# {title}", ""] + _no_truth_lines(tracks, frame_offset)
+        lines = [f"# {title}", ""] + _no_truth_lines(tracks, frame_offset) + list(health)
         return "\n".join(lines + _tail(figures, notes, config_text))
     T = max(m.frames for m in methods)
     segs = _check_segments(segments, T)
@@ -120,7 +148,7 @@ def render_report(methods: Sequence[MethodErrors], title: str = "Tracking result
             rows.append([m.method, f"{len(firsts)} / {m.runs}", med, _pm(*tracked)])
         lines += _table(["Method", "Runs lost", "Median first lost frame", "Frames tracked"], rows) + [""]
 
-    return "\n".join(lines + _tail(figures, notes, config_text))
+    return "\n".join(lines + list(health) + _tail(figures, notes, config_text))
 
 
 def _tail(figures, notes, config_text) -> list[str]:

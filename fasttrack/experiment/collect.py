@@ -18,7 +18,7 @@ from ..config import dump_config
 from ..errors import InputError
 from ..evaluation.metrics import MethodErrors
 from ..evaluation.plots import plot_component_posterior, plot_frame_errors, plot_per_camera
-from ..evaluation.report import TrackSummary, write_report
+from ..evaluation.report import HealthRow, TrackSummary, health_lines, write_report
 from ..io import atomic_path
 from ..models.io import load_model
 from ..vision.overlay import write_overlay_video
@@ -28,6 +28,9 @@ from .takes import has_truth, load_take, take_body, take_dir
 
 #: the format number of a job file (collect refuses others)
 JOB_FORMAT = 1
+
+#: a frame is unhealthy when its ESS falls below this fraction of the particles (report "Health")
+LOW_ESS_FRACTION = 0.01
 
 
 def read_job(path: Path) -> dict:
@@ -67,6 +70,16 @@ def _timing_line(meth, cams, runs) -> str:
     return (f"{meth} @ {'+'.join(cams)}: {n / s['total']:.2f} frames/s "
             f"(per frame: predict {s['predict'] / n * 1e3:.0f} ms, likelihood "
             f"{s['likelihood'] / n * 1e3:.0f} ms, resampling+rest {s['resample_other'] / n * 1e3:.0f} ms)")
+
+
+def _health_row(name: str, runs: list[dict], particles: int) -> HealthRow:
+    """Unhealthy frames of a method's runs (job files before health was kept: from their ESS)."""
+    def count(j, key):
+        return int(np.sum(j[key])) if key in j else 0
+    low = sum(int(np.sum(j["ess"] < LOW_ESS_FRACTION * particles)) for j in runs)
+    return HealthRow(name, len(runs), int(max(len(j["frames"]) for j in runs)), low,
+                     sum(count(j, "degenerate") for j in runs), sum(count(j, "no_foreground") for j in runs),
+                     sum(bool(j.get("stopped", False)) for j in runs))
 
 
 def collect(cfg, paths, progress=log, overlay: bool = True) -> Path:
@@ -117,6 +130,8 @@ def collect(cfg, paths, progress=log, overlay: bool = True) -> Path:
                                            frame_offset=int(frames[0]), kind="area" if post.shape[1] <= 3 else "heat")
             figures.append((f"{meth}: component posterior over frames", fig.name))
     timing = [_timing_line(meth, cams, groups[(cams, meth)]) for cams, meth in keys]
+    health = health_lines([_health_row(f"{meth} @ {'+'.join(cams)}" if mono else meth, groups[(cams, meth)],
+                                       int(cfg.tracker.particles)) for cams, meth in keys], LOW_ESS_FRACTION)
     n_take = len(take.poses) if truth and take.poses is not None else _observed_frames(cfg)
     notes = [f"Take: {take_dir(cfg)} ({n_take} frames at {take.fps:g} fps; tracked frames "
              f"{int(frames[0])}..{int(frames[T - 1])}); {cfg.tracker.particles} particles; "
@@ -129,7 +144,7 @@ def collect(cfg, paths, progress=log, overlay: bool = True) -> Path:
     report = write_report(out / "report.md", errors, title=f"{cfg.name}", segments=segments,
                           lost_mm=cfg.evaluation.lost_mm, lost_frames=cfg.evaluation.lost_frames,
                           notes=notes, figures=figures, config_text=dump_config(cfg),
-                          frame_offset=int(frames[0]), tracks=() if truth else tracks)
+                          frame_offset=int(frames[0]), tracks=() if truth else tracks, health=health)
     write_results(out / "results.h5", cfg, take if truth else None, jobs, frames[:T])
     if overlay:
         write_overlays(cfg, take, groups, keys, frames[:T], progress)

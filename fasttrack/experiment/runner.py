@@ -38,7 +38,7 @@ from ..vision.observe import StoredObservations
 from . import artefacts
 from .artefacts import (PREDICTION_ONLY, job_inputs, job_is_current, job_stamp, log, method_models,
                         model_settings, observations_path)
-from .collect import JOB_FORMAT, collect
+from .collect import JOB_FORMAT, LOW_ESS_FRACTION, collect
 from .plan import Job, job_path, method_by_name, plan_jobs
 from .takes import has_truth, load_take, take_body, take_dir
 
@@ -167,14 +167,23 @@ def track(cfg, method: MethodSpec, models: tuple, observations: StoredObservatio
                          f"least {n0 + 1}")
     lik = PoseLikelihood(body, cfg.likelihood)
 
-    def loglik_at(t):
-        return watch.likelihood(lik.bind(observations[t]))
-
     frames_idx = np.arange(n0, T)
     posterior = np.zeros((len(frames_idx), K))
+    no_fg = np.zeros(len(frames_idx), dtype=bool)
+    lost = [0]                                   # consecutive frames with every weight zero
+    stop = int(cfg.tracker.stop_lost)
     t_start = time.perf_counter()
 
+    def frames_to_track():
+        for i, t in enumerate(frames_idx):
+            if stop and lost[0] >= stop:
+                return
+            obs = observations[t]
+            no_fg[i] = not obs.fg.any()
+            yield watch.likelihood(lik.bind(obs))
+
     def on_frame(i, s):
+        lost[0] = lost[0] + 1 if s.degenerate else 0
         if "component" in s.weighted.state:
             posterior[i] = weighted_counts(s.weighted.state["component"], s.weighted.weights.W, K)
         else:
@@ -184,12 +193,14 @@ def track(cfg, method: MethodSpec, models: tuple, observations: StoredObservatio
             progress(i + 1, len(frames_idx), el)
 
     rng = np.random.default_rng([int(cfg.seed), int(seed)])
-    res = run_filter(filt, init_poses, cfg.tracker.particles, (loglik_at(t) for t in frames_idx), rng,
-                     on_frame=on_frame)
+    res = run_filter(filt, init_poses, cfg.tracker.particles, frames_to_track(), rng, on_frame=on_frame)
+    n = len(res.ess)                             # fewer than planned when stopped (tracker.stop_lost)
     seconds = dict(watch.seconds, total=time.perf_counter() - t_start)
     seconds["resample_other"] = seconds["total"] - seconds["predict"] - seconds["likelihood"]
-    return dict(frames=frames_idx, estimates=res.estimates, ess=res.ess, posterior=posterior,
-                degenerate=res.degenerate, init_poses=init_poses, init=init_text), seconds
+    return dict(frames=frames_idx[:n], estimates=res.estimates, ess=res.ess, posterior=posterior[:n],
+                degenerate=res.degenerate, no_foreground=no_fg[:n],
+                low_ess=res.ess < LOW_ESS_FRACTION * cfg.tracker.particles, init_poses=init_poses,
+                init=init_text, stopped=n < len(frames_idx)), seconds
 
 
 # ----------------------------------------------------------------------------------------------
@@ -220,6 +231,8 @@ def run_job(cfg, job: Job, threads: int = 0, progress=log) -> Path:
     if has_truth(take):
         merr = marker_errors(est_markers, take.markers[result["frames"]])
     init_text = result.pop("init")
+    stopped = bool(result.pop("stopped"))
+    warning = health_warning(result, cfg.tracker.particles, stopped)
     with atomic_path(out) as tmp, h5py.File(tmp, "w") as f:
         for k, v in result.items():
             f[k] = v
@@ -232,13 +245,32 @@ def run_job(cfg, job: Job, threads: int = 0, progress=log) -> Path:
         f.attrs.update(method=job.method, seed=job.seed, cameras=list(job.cameras), key=job.key,
                        format=JOB_FORMAT, version=__version__, particles=cfg.tracker.particles,
                        stamp=job_stamp(cfg, job), has_truth=merr is not None, init=init_text,
-                       config=dump_config(cfg), inputs=json.dumps(inputs, sort_keys=True))
+                       config=dump_config(cfg), inputs=json.dumps(inputs, sort_keys=True), stopped=stopped)
     if merr is not None:
         progress(f"  {job.key}: mean error {merr.mean():.1f} mm, {seconds['total']:.1f} s")
     else:
         progress(f"  {job.key}: no ground truth (errors skipped), mean ESS {np.mean(result['ess']):.0f}, "
                  f"{seconds['total']:.1f} s")
+    if warning:
+        progress(f"  warning: {job.key}: {warning}")
     return out
+
+
+def health_warning(result: dict, particles: int, stopped: bool = False) -> str:
+    """One line on a track's unhealthy frames (low ESS, every weight zero, no foreground); "" if none."""
+    n = len(result["ess"])
+    parts = []
+    if result["low_ess"].any():
+        parts.append(f"{int(result['low_ess'].sum())} of {n} frames with ESS below "
+                     f"{LOW_ESS_FRACTION:.0%} of {particles} particles")
+    if result["degenerate"].any():
+        parts.append(f"{int(result['degenerate'].sum())} with every weight zero (the predicted particles "
+                     f"were kept with uniform weights)")
+    if result["no_foreground"].any():
+        parts.append(f"{int(result['no_foreground'].sum())} with no foreground in any camera")
+    if stopped:
+        parts.append(f"stopped after {n} frames (tracker.stop_lost)")
+    return "; ".join(parts) + ("; the track is likely lost" if parts else "")
 
 
 def run_all(cfg, progress=log) -> Path:

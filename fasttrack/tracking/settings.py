@@ -139,9 +139,12 @@ class TrackerSettings:
     search: SearchSettings = field(default_factory=SearchSettings)
     #: body height (mm) of a take without ground truth (a studio take carries its own body)
     body_height: float = bounded(1750.0, gt=0)
+    #: stop a job after this many consecutive frames where every weight was zero (the person is
+    #: lost; fasttrack.experiment.runner); 0: never stop
+    stop_lost: int = bounded(0, ge=0)
 
     #: later additions, left out of artefact stamps at their defaults (fasttrack.experiment.artefacts)
-    STAMP_OMIT_AT_DEFAULT: ClassVar[tuple[str, ...]] = ("init", "body_height", "prior_fallback")
+    STAMP_OMIT_AT_DEFAULT: ClassVar[tuple[str, ...]] = ("init", "body_height", "prior_fallback", "stop_lost")
 
     def __post_init__(self):
         for key in ("methods", "cameras"):
