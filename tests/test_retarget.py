@@ -232,3 +232,43 @@ def test_retarget_command(capsys, tmp_path):
     assert rows[2].split()[:3] == ["game22_walk.bvh", "30", "15.00"]
     assert rows[3].startswith("none.bvh") and "no such mocap file" in rows[3]
     assert "2 of 3 files failed" in err and "Traceback" not in err
+
+
+# --------------------------------------------------------------------------------------------------
+# validity that tells
+# --------------------------------------------------------------------------------------------------
+
+def _bent_wrist():
+    """The game22 walk with its left wrist bent 30° past the limit in frames 10..59 (83 % of the take)."""
+    ret = take(GAME22)
+    k = DOF_INDEX["l_wrist_y"]
+    poses = ret.poses.copy()
+    poses[10:, k] = DOF_UPPER[k] + np.radians(30)
+    return dataclasses.replace(ret, poses=poses), k
+
+
+def test_limit_report_names_the_dof_and_the_excess():
+    from fasttrack.motion.limits import invalid_warning, limit_report
+    ret, k = _bent_wrist()
+    rep = limit_report(ret.poses, ret.body)
+    assert rep.share == pytest.approx(10 / 60)
+    assert rep.describe() == "l_wrist_y leaves [-100, 100] deg in 83% of frames by up to 30 deg"
+    w = invalid_warning(ret.poses, ret.body, "x.bvh (data.train[0])")
+    assert w.startswith("warning: x.bvh (data.train[0]): only 17% of frames are valid (l_wrist_y leaves")
+    assert "invalid: clamp, widen or drop" in w and "\n" not in w
+    assert invalid_warning(take(GAME22).poses, ret.body, "y") == ""
+
+
+def test_invalid_actions():
+    from fasttrack.motion.limits import limit_report
+    from fasttrack.motion.retarget import apply_invalid
+    ret, k = _bent_wrist()
+    clamped = apply_invalid(ret, "clamp")
+    assert limit_report(clamped.poses, clamped.body).share == 1.0
+    assert clamped.poses[20, k] == DOF_UPPER[k]
+    assert clamped.residual_mm == pytest.approx(ret.residual_mm)     # the hand carries no marker
+    dropped = apply_invalid(ret, "drop")
+    assert dropped.poses.shape[0] == 10 and np.array_equal(dropped.markers, ret.markers[:10])
+    widened = apply_invalid(ret, "widen")
+    assert np.array_equal(widened.poses, ret.poses) and "l_wrist_y leaves [-100, 100]" in widened.notes[-1]
+    assert apply_invalid(ret, "keep") is ret
