@@ -40,6 +40,7 @@ from pathlib import Path
 
 import h5py
 
+from ..checks import train_for_run      # resumes or removes an interrupted run's checkpoint
 from ..config import _merge, dump_config, from_dict, to_dict
 from ..errors import FasttrackError, InputError
 from ..io import write_text
@@ -230,7 +231,6 @@ def ensure_model(cfg, ms, progress=log) -> Path:
         return path
     progress(f"model {path.name}: training K={ms.components}, order {ms.order}, H={ms.hidden}, "
              f"{ms.epochs} epochs")
-    from ..checks import train_for_run      # resumes or removes an interrupted run's checkpoint
     train_for_run(cfg, ms, path, progress=progress)
     write_stamp(path, st, inputs)
     return path

@@ -50,6 +50,7 @@ from typing import Callable, Iterable, Mapping
 
 import numpy as np
 
+from ..errors import InputError
 from .beta import anneal_beta
 from .dynamics import Dynamics
 from .resampling import scheme as resampling_scheme
@@ -281,7 +282,6 @@ def make_filter(settings, dynamics: Dynamics) -> SIR:
         a = settings.annealing
         return AnnealedPF(dynamics, a.layers, a.survival, a.shrink, a.beta_max, settings.resampling,
                           settings.estimate)
-    from ..errors import InputError
     raise InputError(f"tracker.filter: unknown filter {settings.filter!r}; use one of sir, annealed")
 
 
