@@ -252,7 +252,33 @@ def test_train_resume_refuses_changed_settings_and_uses_its_own(tmp_path, capsys
     other = write_cfg(tmp_path, text.replace("35_02.amc", "35_03.amc"), name="data.yaml")
     fails(["train", other, "--resume", "--quiet"], capsys, "data.train")
     assert main(["train", str(p), "--resume", "--quiet"]) == 0
-    assert not ck.exists() and model_file.is_file()
+    assert model_file.is_file()
+
+
+def test_run_resumes_or_removes_an_interrupted_training(tmp_path, monkeypatch):
+    """train_for_run continues a checkpoint of the same training, removes one of another, and removes
+    it once the model is written."""
+    import dataclasses
+    from fasttrack.config import load_config
+    from fasttrack.models import train as train_mod
+    cfg = load_config(write_cfg(tmp_path, tiny_text(**{"epochs: 20": "epochs: 3\n  checkpoint_every: 1"})))
+    path = tmp_path / "models" / "m.h5"
+    ck = train_mod.checkpoint_path(path)
+    seen = []
+    real = train_mod.train_from_data
+
+    def spy(cfg, ms, path, progress=None, resume=False):
+        seen.append(resume)
+        return real(cfg, ms, path, progress=progress, resume=resume)
+    monkeypatch.setattr(train_mod, "train_from_data", spy)
+    real(cfg, dataclasses.replace(cfg.model, epochs=2), path)            # an "interrupted" run: epoch-1 checkpoint
+    assert ck.is_file()
+    checks.train_for_run(cfg, cfg.model, path)
+    assert seen == [True] and not ck.exists()
+    real(cfg, dataclasses.replace(cfg.model, epochs=2), path)
+    other = dataclasses.replace(cfg.model, cd_steps=3)
+    checks.train_for_run(cfg, other, path)
+    assert seen == [True, False] and not ck.exists()
 
 
 # ----------------------------------------------------------------------------------------------

@@ -5,7 +5,8 @@ component labels, the resolved config and the versions; checkpoints every
 ``model.checkpoint_every`` epochs to ``<output>/checkpoint.h5``, from which ``--resume``
 continues an interrupted run exactly (same random numbers). ``--resume`` refuses a checkpoint of
 another training (learning settings, training takes or their content changed since,
-:func:`fasttrack.checks.resume_problems`); the checkpoint is removed once the model is written.
+:func:`fasttrack.checks.resume_problems`); the checkpoint is kept after the model is written (a
+resume from it reproduces the model).
 Progress goes to stderr.
 """
 from __future__ import annotations
@@ -58,7 +59,6 @@ def main(args) -> int:
             raise InputError(f"{ck}: --resume: the checkpoint is of another training ({', '.join(changed)} "
                              f"changed since); restore those settings, or start afresh without --resume")
     model = train_from_data(cfg, ms, out, progress=None if args.quiet else _log, resume=args.resume)
-    ck.unlink(missing_ok=True)          # the model is written: its checkpoint is spent
     last = f"{model.recon[-1]:.4g}" if model.recon.size else "n/a"
     print(f"{out}: {model!r}, final reconstruction error {last}")
     return 0
