@@ -1,4 +1,6 @@
 """Sequences, windows, labels, joins, loading (with a stand-in retargeter) and the data: settings."""
+import dataclasses
+from pathlib import Path
 import sys
 import types
 
@@ -307,11 +309,22 @@ def test_settings_and_training_set_and_joins(fake, takes):
     assert names == ("walk", "jog") and X.shape == (2 * (49 - 3), N_DOF) and H.shape == (X.shape[0], 3 * N_DOF)
     np.testing.assert_array_equal(labels, [0] * 46 + [1] * 46)
     assert isinstance(norm, Normalizer)
-    tests = ds.test_sequences(data)
-    assert [s.name for s in tests] == ["w2", "walk_to_jog", "three"]
-    assert tests[1].n_frames == 70 and tests[1].synthetic and tests[2].n_frames == 150
-    assert tests[1].segments == (("walk", 0, 20), ("jog", 20, 70))
-    assert tests[2].segments == (("walk", 0, 100), ("jog", 100, 150))
+    # the joins of data.join are built at the Clip level, as the studio renders them (tests/test_join.py)
+    tests = ds.test_sequences(dataclasses.replace(data, join=()))
+    assert [s.name for s in tests] == ["w2"] and tests[0].n_frames == 30
+
+
+def test_spliced_join_of_two_takes_of_one_subject_loads():
+    """data.join of transition_35 (two takes of subject 35 whose retargeted bodies differ slightly):
+    the test sequences are the studio's clip-level join (4-frame splice: 45 + 28 frames)."""
+    from fasttrack.config import load_config
+    root = Path(__file__).resolve().parents[1]
+    cfg = load_config(root / "configs" / "transition_35.yaml")
+    seqs = ds.test_sequences(cfg.data)
+    assert [s.name for s in seqs] == ["35_29", "walk_to_jog_35"]
+    j = seqs[1]
+    assert j.synthetic and j.n_frames == 73
+    assert [seg[0] for seg in j.segments] == ["walk", "jog"] and j.segments[0][1:] == (0, 45)
 
 
 @pytest.mark.parametrize("raw, msg", [

@@ -298,20 +298,11 @@ def train_sequences(data, cache_dir=None) -> list[Sequence]:
 
 
 def load_joins(join_specs, fps: float, blend: int, cache_dir=None) -> list[Sequence]:
-    """Synthetic sequences of ``data.join``: each spec's parts joined in order (``spec.blend`` or ``blend`` frames)."""
-    out = []
-    for i, js in enumerate(join_specs):
-        if getattr(js, "method", "splice") != "splice" or any(getattr(p, "hold", None) is not None
-                                                              for p in js.parts):
-            out.append(join_sequence(js, fps, blend, f"data.join[{i}]"))
-            continue
-        parts = load_sequences(js.parts, fps, cache_dir, f"data.join[{i}].parts")
-        b = blend if js.blend is None else js.blend
-        seq = parts[0]
-        for nxt in parts[1:]:
-            seq = join(seq, nxt, b, name=js.name)
-        out.append(seq)
-    return out
+    """Synthetic sequences of ``data.join``: each spec's parts joined in order (``spec.blend`` or ``blend``
+    frames) at the Clip level, exactly as the studio renders them (:func:`join_sequence`; the
+    sequence-level :func:`join` refuses parts whose retargeted bodies differ, which two takes of one
+    subject can, so it is not used here)."""
+    return [join_sequence(js, fps, blend, f"data.join[{i}]") for i, js in enumerate(join_specs)]
 
 
 def join_sequence(js, fps: float, blend: int, where: str = "data.join") -> Sequence:
