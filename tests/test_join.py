@@ -136,3 +136,57 @@ studio:
     plain = render_take(cfg.__class__(**{**cfg.__dict__, "data": cfg.data.__class__(
         **{**cfg.data.__dict__, "join": ()})}), tmp_path / "plain", frames=3)
     assert plain.synthetic is False and plain.segments == (("walk", 0, 3),)
+
+
+def test_splice_unchanged_against_stored_expectation():
+    """transition_35's splice (35_29 60:105 + 35_18 8:36, blend 4): values as before the phase builder."""
+    import hashlib
+    walk = read_mocap(AMC / "30fps/35_29.amc", ASF).frames(60, 105)
+    jog = read_mocap(AMC / "30fps/35_18.amc", ASF).frames(8, 36)
+    clip, segs = join_clips([walk, jog], 4, ["walk", "jog"])
+    h = lambda a: hashlib.sha1(np.round(a, 6).tobytes()).hexdigest()[:16]
+    assert segs == (("walk", 0, 45), ("jog", 45, 73))
+    assert h(clip.rotations) == "b23f625969654f78"
+    assert h(clip.root_translation) == "3c9fd3be7d52b3b0"
+
+
+def test_join_spec_default_is_the_splice(walk_jog):
+    from fasttrack.motion.join import join_spec_clips
+    from fasttrack.motion.settings import JoinSpec, SequenceSpec
+    walk, jog = walk_jog
+    spec = JoinSpec(name="j", parts=(SequenceSpec(file=Path("a.amc"), label="walk"),
+                                     SequenceSpec(file=Path("b.amc"), label="jog")))
+    assert spec.method == "splice"
+    got, segs = join_spec_clips([walk, jog], spec, 4)
+    ref, rsegs = join_clips([walk, jog], 4, ["walk", "jog"])
+    np.testing.assert_array_equal(got.rotations, ref.rotations)
+    np.testing.assert_array_equal(got.root_translation, ref.root_translation)
+    assert segs == rsegs
+
+
+def test_new_join_settings_leave_stamps_alone():
+    """The phase / label / hold settings are left out of stamps at their defaults (and in when set)."""
+    import dataclasses
+    from fasttrack.experiment.artefacts import stamp, stamped_dict
+    from fasttrack.motion.settings import JoinSpec, SequenceSpec
+    seq = SequenceSpec(file=Path("a.amc"), label="walk")
+    d = stamped_dict((seq,))[0]
+    assert not {"labels", "label_names", "label_rate", "hold", "sway", "seed"} & set(d)
+    js = JoinSpec(name="j", parts=(seq, seq))
+    assert not {"method", "blend_seconds"} & set(stamped_dict(js))
+    assert stamp(dataclasses.replace(js, method="phase")) != stamp(js)
+    assert stamp((dataclasses.replace(seq, hold=2.0),)) != stamp((seq,))
+
+
+def test_phase_join_of_shipped_walk_and_jog(walk_jog):
+    """35_29 → 35_18 phase-joined over ~1 s: alternating touch-downs, speed ramp walk → jog."""
+    from fasttrack.motion.gait import analyse
+    from fasttrack.motion.join import phase_join_clips
+    walk = read_mocap(AMC / "30fps/35_29.amc", ASF).frames(45, 125)
+    jog = read_mocap(AMC / "30fps/35_18.amc", ASF)
+    clip, segs, (info,) = phase_join_clips([walk, jog], 1.0, ["walk", "jog"])
+    assert info.stop - info.start >= 30 and info.phase_error < 0.02
+    assert np.all(np.diff(analyse(clip).touchdown_phase) == 0.5)
+    v = info.speeds * clip.fps / 1000.0
+    assert np.all(np.diff(v) >= -1e-9) and v[0] < 1.4 and v[-1] > 2.8
+    assert segs[0] == ("walk", 0, segs[1][1]) and segs[1][2] == clip.n_frames
