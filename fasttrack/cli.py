@@ -35,6 +35,8 @@ COMMANDS = {
     "evaluate": "evaluate",
     "sweep": "sweep",
     "retarget": "retarget",
+    "export": "export",
+    "calibrate": "calibrate",
     "bench": "bench",
     "config": "config_cmd",
 }
