@@ -30,7 +30,7 @@ from ..io import atomic_path
 from ..models.io import load_model
 from ..tracking.dynamics import BaselineDynamics
 from ..tracking.filters import make_filter, run_filter, weighted_counts
-from ..tracking.initial import INIT_FRAMES, initial_poses_from_file, search_initial_pose
+from ..tracking.initial import INIT_FRAMES, initial_poses_from_file, search_start
 from ..tracking.methods import MethodSpec
 from ..tracking.prior_dynamics import PriorDynamics
 from ..tracking.scoring import PoseLikelihood
@@ -115,29 +115,45 @@ class TimedDynamics:
 # one track
 # ----------------------------------------------------------------------------------------------
 
-def initial_poses(cfg, observations, truth_poses, body) -> tuple[np.ndarray, str]:
-    """(poses0 (n0, 40), description) of ``tracker.init``; frames 0..n0−1 are given, n0.. are tracked.
+def initial_poses(cfg, observations, truth_poses, body) -> tuple[np.ndarray, str, dict]:
+    """(poses0 (n0, 40), description, start) of ``tracker.init``; frames 0..n0−1 are given, n0.. are tracked.
 
     ``truth``: the first two ground-truth poses (paper §6); a file: its first two rows (or one);
-    ``search``: the automatic start on frame 0 (fasttrack.tracking.initial), seeded by ``cfg.seed``
-    alone, so that every run of a config starts from the same pose.
+    ``search``: the automatic start on the first frames (fasttrack.tracking.initial.search_start),
+    seeded by ``cfg.seed`` alone, so that every run of a config starts from the same pose. ``start``
+    holds what the search chose (heading, height, score, …; :func:`search_record`), else {}.
     """
     init = cfg.tracker.init
     if init == "truth":
         if truth_poses is None:
             raise InputError(f"{cfg.name}: tracker.init: truth, but the take has no ground-truth poses "
                              f"(no truth.h5); set tracker.init to a file of initial poses or to search")
-        return np.ascontiguousarray(truth_poses[:INIT_FRAMES], dtype=np.float64), "ground truth, frames 0-1"
+        return np.ascontiguousarray(truth_poses[:INIT_FRAMES], dtype=np.float64), "ground truth, frames 0-1", {}
     if init == "search":
-        obs0 = observations[0]
-        lik = PoseLikelihood(body, cfg.likelihood)
-        rng = np.random.default_rng([int(cfg.seed), SEARCH_STREAM])
+        res = run_search(cfg, observations, body)
         s = cfg.tracker.search
-        x = search_initial_pose(obs0, body, lik.bind(obs0), s, cfg.tracker.particles, rng,
-                                cfg.tracker.annealing.survival, cfg.tracker.annealing.shrink)
-        return x[None], f"automatic search on frame 0 ({s.headings} headings, {s.layers} annealed layers)"
+        F = max(1, min(s.frames, observations.n_frames))
+        text = (f"automatic search on frame{'s 0-' + str(F - 1) if F > 1 else ' 0'} ({s.headings} headings, "
+                f"{s.layers} annealed layers): {res.describe()}, body height {body.height:.0f} mm")
+        return res.poses, text, search_record(res, body)
     x = initial_poses_from_file(init, body)
-    return x, f"file {init}, frames 0-{x.shape[0] - 1}" if x.shape[0] > 1 else f"file {init}, frame 0"
+    return x, (f"file {init}, frames 0-{x.shape[0] - 1}" if x.shape[0] > 1 else f"file {init}, frame 0"), {}
+
+
+def run_search(cfg, observations, body, start: int = 0, frames: int | None = None):
+    """``search_start`` with the config's settings on frames start.. (seeded by ``cfg.seed`` and ``start``)."""
+    lik = PoseLikelihood(body, cfg.likelihood)
+    rng = np.random.default_rng([int(cfg.seed), SEARCH_STREAM] + ([int(start)] if start else []))
+    t = cfg.tracker
+    return search_start(observations, body, lik.bind, t.search, t.particles, rng, t.diffusion.std(),
+                        t.annealing.survival, t.annealing.shrink, start=start, n_frames=frames)
+
+
+def search_record(res, body) -> dict:
+    """The job-file attributes of a search's start (``start_<name>``)."""
+    return {"heading": float(res.heading), "height": float(body.height), "score": float(res.score),
+            "opposite": float(res.opposite), "decided_by": res.decided_by,
+            "travel": float(np.linalg.norm(res.travel)), "frame": int(res.start)}
 
 
 def track(cfg, method: MethodSpec, models: tuple, observations: StoredObservations, truth_poses: np.ndarray | None,
@@ -157,9 +173,9 @@ def track(cfg, method: MethodSpec, models: tuple, observations: StoredObservatio
     T = observations.n_frames if truth_poses is None else min(observations.n_frames, truth_poses.shape[0])
     if frames is not None:
         T = min(T, int(frames))
-    init_text = "given"
+    init_text, start = "given", {}
     if init_poses is None:
-        init_poses, init_text = initial_poses(cfg, observations, truth_poses, body)
+        init_poses, init_text, start = initial_poses(cfg, observations, truth_poses, body)
     init_poses = np.atleast_2d(np.asarray(init_poses, dtype=np.float64))
     n0 = init_poses.shape[0]
     if T < n0 + 1:
@@ -200,7 +216,7 @@ def track(cfg, method: MethodSpec, models: tuple, observations: StoredObservatio
     return dict(frames=frames_idx[:n], estimates=res.estimates, ess=res.ess, posterior=posterior[:n],
                 degenerate=res.degenerate, no_foreground=no_fg[:n],
                 low_ess=res.ess < LOW_ESS_FRACTION * cfg.tracker.particles, init_poses=init_poses,
-                init=init_text, stopped=n < len(frames_idx)), seconds
+                init=init_text, start=start, stopped=n < len(frames_idx)), seconds
 
 
 # ----------------------------------------------------------------------------------------------
@@ -231,6 +247,7 @@ def run_job(cfg, job: Job, threads: int = 0, progress=log) -> Path:
     if has_truth(take):
         merr = marker_errors(est_markers, take.markers[result["frames"]])
     init_text = result.pop("init")
+    start = result.pop("start")
     stopped = bool(result.pop("stopped"))
     warning = health_warning(result, cfg.tracker.particles, stopped)
     with atomic_path(out) as tmp, h5py.File(tmp, "w") as f:
@@ -242,6 +259,8 @@ def run_job(cfg, job: Job, threads: int = 0, progress=log) -> Path:
             f["errors"] = merr.mean(axis=1)
         for k, v in seconds.items():
             f.attrs[f"seconds_{k}"] = v
+        for k, v in start.items():
+            f.attrs[f"start_{k}"] = v
         f.attrs.update(method=job.method, seed=job.seed, cameras=list(job.cameras), key=job.key,
                        format=JOB_FORMAT, version=__version__, particles=cfg.tracker.particles,
                        stamp=job_stamp(cfg, job), has_truth=merr is not None, init=init_text,

@@ -11,29 +11,46 @@ Files (:func:`read_pose_file`): HDF5 (``.h5``/``.hdf5``, dataset ``poses``), ``.
 limits and interpenetrating legs or arms, each with a one-line InputError naming the file, the
 row and the fix.
 
-Automatic start (``init: search``, :func:`search_initial_pose`), on the observations of frame 0:
+Automatic start (``init: search``, :func:`search_start`), on the first F = ``search.frames`` frames:
 
 1. the foreground centroid (u_c, v_c) of each camera c → a ray o_c + s·d_c
    (:func:`fasttrack.vision.camera.pixel_rays`: the distortion inverted to a checked residual);
-   the point p minimising Σ_c |(I − d_c d_cᵀ)(p − o_c)|² (two or more cameras; one camera: the ray
-   meets the plane z = pelvis height of the rest pose);
-2. the rest pose with its root at (p_x, p_y) (height: the rest pose's), yaw ψ_k = 2πk/K,
-   k = 0..K−1 (K = ``search.headings``), scored by log p(y_0 | x);
-3. silhouettes hardly tell front from back, so the best heading ψ* and ψ* + π are refined apart
-   (SEARCH_SEEDS best headings, each with its opposite):
-   ``search.rounds`` annealed steps on frame 0 (``search.layers`` layers, P particles, Baseline
-   diffusion σ = ``search.position`` mm / ``search.angle`` rad, yaw σ ≥ π/K), each ending in the
-   weighted mean of its last layer (its best particle if the mean is not valid); the start is the
-   one of the two with the larger likelihood.
+   the point p_t minimising Σ_c |(I − d_c d_cᵀ)(p_t − o_c)|² (two or more cameras; one camera: the
+   ray meets the plane z = pelvis height of the rest pose), for t = 0..F−1;
+2. the direction of travel: v = the least-squares slope of (p_t,x, p_t,y) over t (mm per frame,
+   :func:`travel_velocity`); it is *decisive* when |v|·(F−1) ≥ ``search.travel`` mm;
+3. the rest pose with its root at (p_0,x, p_0,y) (height: the rest pose's), yaw ψ_k = 2πk/K,
+   k = 0..K−1 (K = ``search.headings``, forward = (cos ψ, sin ψ)), scored by log p(y_0 | x);
+4. silhouettes hardly tell front from back, so the best heading ψ* and ψ* + π (and, when the travel
+   is decisive, atan2(v_y, v_x) and its opposite) are each refined by ``search.rounds`` annealed
+   steps on frame 0 (``search.layers`` layers, P particles, Baseline diffusion σ =
+   ``search.position`` mm / ``search.angle`` rad, yaw σ ≥ π/K), each ending in the weighted mean
+   of its last layer (its best particle if the mean is not valid);
+5. the heading: a walking person faces where they go, so with a decisive travel the start is the
+   best-scoring refined pose facing along v (forward · v > 0); otherwise the best-scoring one;
+6. the joint angles over the first frames: an annealed filter with the tracker's Baseline
+   diffusion runs forward over frames 1..F−1 and back to frame 0; its estimates of frames 0 and 1
+   are the start (rows 0, 1), with the root's (x, y) and yaw replaced by a straight-line fit
+   over the F backward estimates (the (x, y) slope: the travel v when decisive), so that the two
+   rows carry a smooth velocity for a learned prior.
 
-Measured on synthetic frames (640×480 cameras at half resolution, random walking-like poses, P =
-300): with 4 cameras the root lands within ~50 mm and the heading axis within ~0.4 rad, the front
-being right in about 4 of 5 takes; with 2 cameras front/back and the heading are often wrong; one
-camera gives no depth. A file of initial poses is the reliable start.
+The body is the config's (``tracker.body_height`` for a take without ground truth); the search
+reports its start as a :class:`SearchResult` (heading, score, the opposite heading's score, what
+decided the heading, the travel velocity). :func:`search_initial_pose` is steps 1, 3, 4 and 5
+on one frame (the start of a re-initialisation, fasttrack.tracking.lost, with the travel measured
+over the frames before).
+
+Measured (``search.frames: 1``, the search of one frame alone) on synthetic frames (640×480
+cameras at half resolution, random walking-like poses, P = 300): with 4 cameras the root lands
+within ~50 mm and the heading axis within ~0.4 rad, the front being right in about 4 of 5 takes;
+the travel of steps 2 and 5 settles the front (tests/test_init_search.py: 8 directions of
+walking). With 2 cameras the heading is often wrong; one camera gives no depth.
 """
 from __future__ import annotations
 
+import dataclasses
 import math
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
@@ -212,42 +229,199 @@ def heading_poses(body, point, headings: int) -> np.ndarray:
     return poses
 
 
-def search_initial_pose(obs, body, loglik, search, particles: int, rng, survival: float = 0.5,
-                        shrink: float = 0.5) -> np.ndarray:
-    """The automatic start (40,) on one frame's observations (module docstring, steps 1–3).
+@dataclass(frozen=True)
+class SearchResult:
+    """The automatic start: poses (n0, 40) of frames start..start+n0−1 and how they were chosen."""
+    poses: np.ndarray
+    heading: float                # yaw ψ of poses[0] (rad; forward = (cos ψ, sin ψ))
+    score: float                  # log p(y | poses[0]) on its frame (before the multi-frame refinement)
+    opposite: float               # best score of a refined pose facing the other way (−inf: none)
+    decided_by: str               # "travel" or "likelihood": what chose front from back
+    travel: np.ndarray            # (2,) ground-plane velocity of the foreground, mm per frame
+    point: np.ndarray             # (3,) the triangulated foreground point of the first frame
+    start: int = 0                # the video frame of poses[0]
 
-    ``loglik(poses (P, 40)) -> (P,)`` is log p(y_0 | x); ``search`` a SearchSettings.
+    def describe(self) -> str:
+        """One line: heading in degrees, what decided it, the score and the travel speed."""
+        return (f"heading {math.degrees(self.heading) % 360:.0f} deg (by {self.decided_by}), "
+                f"log-likelihood {self.score:.2f} (facing the other way {self.opposite:.2f}), "
+                f"travel {np.linalg.norm(self.travel):.1f} mm/frame")
+
+
+def travel_velocity(observations, frames, z_plane: float) -> np.ndarray:
+    """v (2,) mm per frame: the least-squares slope of the foreground point's (x, y) over ``frames``.
+
+    Frames without foreground are skipped; fewer than two usable frames give v = 0.
     """
+    ts, pts = [], []
+    for t in frames:
+        obs = observations[int(t)]
+        if not obs.fg.any():
+            continue
+        pts.append(foreground_point(obs, z_plane, f"frame {int(t)}")[:2])
+        ts.append(float(t))
+    if len(ts) < 2:
+        return np.zeros(2)
+    t = np.asarray(ts) - np.mean(ts)
+    P = np.asarray(pts)
+    return (t @ (P - P.mean(axis=0))) / float(t @ t)
+
+
+def decisive_travel(v, frames: int, min_travel: float) -> bool:
+    """True when |v|·(frames − 1) ≥ min_travel mm (the person went somewhere over the window)."""
+    return frames > 1 and min_travel > 0 and float(np.linalg.norm(v)) * (frames - 1) >= float(min_travel)
+
+
+def _refine(seed, loglik, body, search, particles: int, rng, survival: float, shrink: float):
+    """(pose, score): ``search.rounds`` annealed steps on one frame from ``seed`` (step 4)."""
     from ..body.kinematics import validity
     from .dynamics import BaselineDynamics
     from .filters import AnnealedPF, Particles
     from .settings import DiffusionSettings
     from .weights import Weights
-    x0 = rest_pose(body)
-    p = foreground_point(obs, float(x0[2]))
-    cand = heading_poses(body, p, search.headings)
-    ll = np.asarray(loglik(cand), dtype=np.float64)
-    if not np.any(np.isfinite(ll)):
-        raise InputError("frame 0: no heading of the rest pose at the foreground gets a finite likelihood; "
-                         "give tracker.init a file of initial poses")
-    order = np.argsort(-np.where(np.isfinite(ll), ll, -np.inf), kind="stable")[:SEARCH_SEEDS]
-    best = cand[order]
-    back = best.copy()                                   # silhouettes hardly tell front from back:
-    back[:, ROOT_YAW] += np.pi                           # the refinement weighs the opposite headings too
-    seeds = np.concatenate([best, back])
     P = int(particles)
     std = DiffusionSettings(position=search.position, angle=search.angle).std()
     std[ROOT_YAW] = max(std[ROOT_YAW], math.pi / search.headings)
     filt = AnnealedPF(BaselineDynamics(std), layers=search.layers, survival=survival, shrink=shrink)
-    found, scores = [], []
-    for seed in seeds:
-        particles_ = Particles({"poses": np.tile(seed, (P, 1))}, Weights.uniform(P))
-        for _ in range(search.rounds):
-            particles_, s = filt.step(particles_, loglik, rng)
-        est = s.estimate
-        if s.degenerate or not validity(est[None], body)[0]:
-            est = np.array(s.weighted.poses[int(np.argmax(s.weighted.weights.W))])
-        found.append(est)
-        scores.append(float(np.asarray(loglik(est[None]), dtype=np.float64)[0]))
-    scores = np.where(np.isfinite(scores), scores, -np.inf)
-    return found[int(np.argmax(scores))]
+    parts = Particles({"poses": np.tile(seed, (P, 1))}, Weights.uniform(P))
+    for _ in range(search.rounds):
+        parts, s = filt.step(parts, loglik, rng)
+    est = s.estimate
+    if s.degenerate or not validity(est[None], body)[0]:
+        est = np.array(s.weighted.poses[int(np.argmax(s.weighted.weights.W))])
+    score = float(np.asarray(loglik(est[None]), dtype=np.float64)[0])
+    return est, (score if np.isfinite(score) else -np.inf)
+
+
+def with_joint_prior(loglik, sigma: float):
+    """loglik(x) − ½ Σ_j (x_j / σ)² over the joint angles (DoF 6..39): the search's pull toward the rest pose.
+
+    σ = 0 returns ``loglik`` itself. Silhouettes constrain arms at the body's side weakly, and a
+    few hundred particles in 40 DoF let them wander; the pull keeps what the images do not fix.
+    """
+    if not sigma > 0:
+        return loglik
+    w = 0.5 / float(sigma) ** 2
+
+    def scored(poses):
+        x = np.asarray(poses, dtype=np.float64)
+        return np.asarray(loglik(x), dtype=np.float64) - w * np.einsum("pj,pj->p", x[:, 6:], x[:, 6:])
+    return scored
+
+
+def search_frame(obs, body, loglik, search, particles: int, rng, survival: float = 0.5, shrink: float = 0.5,
+                 travel=None, frames: int = 1, where: str = "frame 0") -> SearchResult:
+    """Steps 3–5 of the module docstring on one frame; ``travel`` (2,) mm/frame over ``frames`` frames, or None."""
+    loglik = with_joint_prior(loglik, getattr(search, "joint_prior", 0.0))
+    x0 = rest_pose(body)
+    p = foreground_point(obs, float(x0[2]), where)
+    cand = heading_poses(body, p, search.headings)
+    ll = np.asarray(loglik(cand), dtype=np.float64)
+    if not np.any(np.isfinite(ll)):
+        raise InputError(f"{where}: no heading of the rest pose at the foreground gets a finite likelihood; "
+                         f"give tracker.init a file of initial poses")
+    order = np.argsort(-np.where(np.isfinite(ll), ll, -np.inf), kind="stable")[:SEARCH_SEEDS]
+    yaws = list(cand[order, ROOT_YAW])
+    v = np.zeros(2) if travel is None else np.asarray(travel, dtype=np.float64)
+    decisive = decisive_travel(v, frames, search.travel)
+    if decisive:
+        yaws.append(math.atan2(v[1], v[0]))
+    seeds = []
+    for yaw in yaws:                                     # silhouettes hardly tell front from back:
+        for flip in (0.0, math.pi):                      # each heading is refined with its opposite
+            x = cand[0].copy()
+            x[ROOT_YAW] = yaw + flip
+            seeds.append(x)
+    found = [_refine(x, loglik, body, search, particles, rng, survival, shrink) for x in seeds]
+    scores = np.array([sc for _, sc in found])
+    if not np.any(np.isfinite(scores)):
+        raise InputError(f"{where}: no refined start gets a finite likelihood; give tracker.init a file of "
+                         f"initial poses")
+    facing = np.array([math.cos(est[ROOT_YAW]) * v[0] + math.sin(est[ROOT_YAW]) * v[1] for est, _ in found])
+    if decisive and np.any(np.isfinite(scores[facing > 0])):
+        ok = facing > 0
+        by = "travel"
+    else:
+        ok = np.ones(len(found), dtype=bool)
+        by = "likelihood"
+    k = int(np.argmax(np.where(ok, scores, -np.inf)))
+    est = found[k][0]
+    fwd = np.array([math.cos(est[ROOT_YAW]), math.sin(est[ROOT_YAW])])
+    other = [sc for (e, sc) in found
+             if math.cos(e[ROOT_YAW]) * fwd[0] + math.sin(e[ROOT_YAW]) * fwd[1] <= 0]
+    return SearchResult(est[None], float(est[ROOT_YAW]), float(scores[k]), float(max(other, default=-np.inf)),
+                        by, v, p)
+
+
+def refine_over_frames(pose0, observations, bind, frames, diffusion_std, layers: int, particles: int, rng,
+                       survival: float = 0.5, shrink: float = 0.5) -> np.ndarray:
+    """Step 6: estimates (F, 40) of ``frames`` (F ≥ 2) from an annealed Baseline filter run forward and back.
+
+    ``bind(obs) -> loglik``; the forward pass starts at ``pose0`` on frames[0] and runs to frames[−1],
+    the backward pass runs from there to frames[0]; returned are the backward estimates, oldest first.
+    """
+    from .dynamics import BaselineDynamics
+    from .filters import AnnealedPF
+    filt = AnnealedPF(BaselineDynamics(diffusion_std), layers=layers, survival=survival, shrink=shrink)
+    frames = [int(t) for t in frames]
+    parts = filt.start(pose0, int(particles), rng)
+    for t in frames[1:]:
+        parts, s = filt.step(parts, bind(observations[t]), rng)
+    back = []
+    for t in frames[::-1]:
+        parts, s = filt.step(parts, bind(observations[t]), rng)
+        back.append(s.estimate)
+    return np.array(back[::-1])
+
+
+def smooth_start(estimates: np.ndarray, n0: int = INIT_FRAMES, velocity=None) -> np.ndarray:
+    """The first n0 rows of ``estimates`` (F, 40), root (x, y) and yaw replaced by a line fit over all F rows.
+
+    ``velocity`` (2,) mm per frame, when given, is the slope of the root's (x, y) line (the line
+    passes through the estimates' mean position at their mean frame): the foreground's travel is a
+    direct measurement, while a Baseline filter lags behind a moving body.
+    """
+    E = np.asarray(estimates, dtype=np.float64)
+    F = E.shape[0]
+    out = np.array(E[:n0])
+    if F < 2:
+        return out
+    t = np.arange(F, dtype=np.float64)
+    for k in (0, 1, ROOT_YAW):
+        slope, icpt = np.polyfit(t, E[:, k], 1)
+        if velocity is not None and k < 2:
+            slope = float(velocity[k])
+            icpt = float(E[:, k].mean() - slope * t.mean())
+        out[:, k] = icpt + slope * t[:n0]
+    return out
+
+
+def search_start(observations, body, bind, search, particles: int, rng, diffusion_std, survival: float = 0.5,
+                 shrink: float = 0.5, start: int = 0, n_frames: int | None = None) -> SearchResult:
+    """The automatic start (module docstring, steps 1–6) on frames start..start+F−1 of ``observations``.
+
+    ``bind(obs) -> loglik(poses (P, 40)) -> (P,)``; ``diffusion_std`` (40,) the tracker's Baseline σ;
+    ``n_frames`` the frames available (default ``observations.n_frames``, or its length). ``search.frames: 1`` is the
+    one-frame search (one row, no travel).
+    """
+    total = int(n_frames if n_frames is not None else getattr(observations, "n_frames", None) or len(observations))
+    F = max(1, min(int(search.frames), total - int(start)))
+    window = list(range(int(start), int(start) + F))
+    z = float(rest_pose(body)[2])
+    v = travel_velocity(observations, window, z) if F > 1 else np.zeros(2)
+    obs0 = observations[window[0]]
+    res = search_frame(obs0, body, bind(obs0), search, particles, rng, survival, shrink, v, F,
+                       where=f"frame {window[0]}")
+    if F < 2:
+        return dataclasses.replace(res, start=int(start))
+    sigma = search.joint_prior
+    est = refine_over_frames(res.poses[0], observations, lambda o: with_joint_prior(bind(o), sigma), window,
+                             diffusion_std, search.layers, particles, rng, survival, shrink)
+    vel = res.travel if decisive_travel(res.travel, F, search.travel) else None
+    return dataclasses.replace(res, poses=smooth_start(est, velocity=vel), start=int(start))
+
+
+def search_initial_pose(obs, body, loglik, search, particles: int, rng, survival: float = 0.5,
+                        shrink: float = 0.5) -> np.ndarray:
+    """The one-frame automatic start (40,) on one frame's observations (steps 1, 3–5; no travel)."""
+    return search_frame(obs, body, loglik, search, particles, rng, survival, shrink).poses[0]

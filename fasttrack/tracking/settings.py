@@ -90,16 +90,22 @@ class SearchSettings:
 
     The rest pose stands on the ground-plane point under the foreground centroids triangulated
     from the cameras; ``headings`` equally spaced yaws are scored by the likelihood; the best one
-    and its opposite (silhouettes hardly tell front from back) are each refined by ``rounds``
-    annealed steps of ``layers`` layers (the tracker's particles, survival and shrink) with a
-    Baseline diffusion of ``position`` mm / ``angle`` rad (yaw: at least half the heading
-    spacing), and the better fit is kept.
+    and its opposite (silhouettes hardly tell front from back) — and the direction of travel of
+    the foreground over the first ``frames`` frames and its opposite, when it moved at least
+    ``travel`` mm — are each refined by ``rounds`` annealed steps of ``layers`` layers (the
+    tracker's particles, survival and shrink) with a Baseline diffusion of ``position`` mm /
+    ``angle`` rad (yaw: at least half the heading spacing). The start faces along the travel
+    when it is decisive (else the better fit), and its joint angles are refined by an annealed
+    Baseline filter forward over the ``frames`` frames and back (fasttrack.tracking.initial).
     """
     headings: int = bounded(12, ge=1, le=64)
     layers: int = bounded(5, ge=1)
     rounds: int = bounded(3, ge=1)
     position: float = bounded(100.0, ge=0, doc="mm, root translation σ of the refinement")
     angle: float = bounded(0.15, ge=0, doc="rad, σ of every rotation in the refinement")
+    frames: int = bounded(20, ge=1, doc="first frames for the travel and the refinement (1: frame 0 alone)")
+    travel: float = bounded(100.0, ge=0, doc="mm over the frames that make the travel decide front/back (0: never)")
+    joint_prior: float = bounded(0.0, ge=0, doc="rad, σ of the pull of every joint angle toward the rest pose (0: none)")
 
 
 @dataclass(frozen=True)
