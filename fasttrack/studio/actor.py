@@ -436,6 +436,49 @@ def translated(solids: Solids, offset) -> Solids:
     return Solids(solids.kind, params, solids.bounds + off, solids.albedo, solids.names, solids.parts)
 
 
+def at_time(solids: Solids, t: float) -> Solids:
+    """The solids at fractional frame ``t`` (clamped to the take) as one frame: parameters linear between
+    frames ⌊t⌋ and ⌊t⌋ + 1 (for an ellipsoid its matrix M, an approximation for small inter-frame
+    rotations), bounds the union of the two frames'. An integer ``t`` gives that frame exactly."""
+    F = solids.n_frames
+    t = min(max(float(t), 0.0), float(F - 1))
+    f0 = int(np.floor(t))
+    w = t - f0
+    if w == 0.0:
+        return solids.frames(slice(f0, f0 + 1))
+    f1 = min(f0 + 1, F - 1)
+    params = (1.0 - w) * solids.params[f0] + w * solids.params[f1]
+    lo = np.minimum(solids.bounds[f0, :, 0], solids.bounds[f1, :, 0])
+    hi = np.maximum(solids.bounds[f0, :, 1], solids.bounds[f1, :, 1])
+    return Solids(solids.kind, np.ascontiguousarray(params[None]), np.ascontiguousarray(np.stack([lo, hi], 1)[None]),
+                  solids.albedo, solids.names, solids.parts)
+
+
+def inflated(solids: Solids, margin: float) -> Solids:
+    """Every solid ``margin`` mm wider (loose clothing): capsule radii + margin, ellipsoid semi-axes + margin.
+
+    An ellipsoid |M (x − c)| = 1 with M = U diag(1/a) Vᵀ gets M' = U diag(1/(a + margin)) Vᵀ; bounds
+    grow by ``margin`` on every side (they contain the inflated solid: its support function is at
+    most the old one + margin).
+    """
+    if margin == 0.0:
+        return solids
+    params = solids.params.copy()
+    caps = solids.kind == KIND_CAPSULE
+    params[:, caps, 6:8] += margin
+    ell = ~caps
+    if ell.any():
+        M = params[:, ell, 3:12].reshape(solids.n_frames, -1, 3, 3)
+        U, sv, Vt = np.linalg.svd(M)
+        sv2 = 1.0 / (1.0 / sv + margin)
+        params[:, ell, 3:12] = (U * sv2[..., None, :] @ Vt).reshape(solids.n_frames, -1, 9)
+    bounds = solids.bounds.copy()
+    bounds[..., 0, :] -= margin
+    bounds[..., 1, :] += margin
+    return Solids(solids.kind, np.ascontiguousarray(params), np.ascontiguousarray(bounds), solids.albedo,
+                  solids.names, solids.parts)
+
+
 # ----------------------------------------------------------------------------------------------
 # a synthetic walker (tests and benchmarks without mocap)
 # ----------------------------------------------------------------------------------------------

@@ -687,10 +687,12 @@ def shadow_corners(corners: np.ndarray, light: Light) -> np.ndarray:
 
 
 def render_actor(view: CameraView, plate: Plate, solids: Solids, f: int, light: Light, shadow: bool = True,
-                 bounded: bool = True) -> tuple[np.ndarray, np.ndarray]:
+                 bounded: bool = True, tracked: int | None = None) -> tuple[np.ndarray, np.ndarray]:
     """Frame ``f`` of ``solids`` over ``plate``: (sensor image (H, W, C) float32, actor mask (H, W) uint8).
 
-    ``bounded=False`` intersects every solid over the whole image (a reference for the rectangles).
+    ``bounded=False`` intersects every solid over the whole image (a reference for the rectangles);
+    ``tracked``: the mask holds only pixels whose nearest solid is one of the first ``tracked``
+    (the tracked actor, not a distractor concatenated after it).
     """
     cam = view.camera
     H, W = cam.height, cam.width
@@ -713,6 +715,9 @@ def render_actor(view: CameraView, plate: Plate, solids: Solids, f: int, light: 
     _actor_kernel(view.rays, view.origin, solids.kind, prm, albedo, rects, srects, box, sbox,
                   int(lo), int(hi), plate.depth, plate.floor, _arr(light.direction), float(light.ambient),
                   float(light.diffuse), float(light.shadow_factor), img, mask, zbuf, ibuf)
+    if tracked is not None and tracked < len(prm):
+        hit = mask > 0
+        mask = (hit & (np.where(hit, ibuf, 0) < tracked)).astype(np.uint8)
     return img, mask
 
 
@@ -792,34 +797,84 @@ class Studio:
     camera of the rig, so the background does depend on the rig).
     """
 
-    def __init__(self, cameras, settings, scene: Scene | None = None):
+    def __init__(self, cameras, settings, scene: Scene | None = None, conditions=None):
+        from .conditions import occluder_boxes, resolve, time_offsets, with_occluders
+        from .rig import VOLUME_TARGET
         self.settings = settings
+        self.conditions = conditions if conditions is not None else resolve(settings)
         self.cameras = tuple(cameras)
         self.views = [CameraView(c) for c in self.cameras]
         self.light = Light.from_settings(settings)
         self.scene = scene if scene is not None else make_scene(stream(settings.seed, STREAM_SCENE),
                                                                 settings.background, self.cameras)
+        self.occluders = occluder_boxes(self.cameras, self.conditions, VOLUME_TARGET)
+        #: the plates without the occluders (only with occluders): the actor's unoccluded masks
+        self.open_plates = None
+        if self.occluders:
+            self.open_plates = [render_plate(v, self.scene, self.light) for v in self.views]
+            self.scene = with_occluders(self.scene, self.occluders, self.conditions)
         self.plates = [render_plate(v, self.scene, self.light) for v in self.views]
+        self.offsets = time_offsets(self.cameras, self.conditions, settings.seed)
 
-    def frame(self, solids: Solids, f: int, frame_number: int | None = None, index=None
+    def frame(self, solids: Solids, f: int, frame_number: int | None = None, index=None, tracked: int | None = None
               ) -> tuple[list[np.ndarray], list[np.ndarray]]:
         """Images (uint8) and actor masks of solids frame ``f`` for every camera (or ``index``)."""
-        st = self.settings
-        n = f if frame_number is None else frame_number
-        images, masks = [], []
-        for i in (range(len(self.views)) if index is None else index):
-            img, mask = render_actor(self.views[i], self.plates[i], solids, f, self.light, st.shadow)
-            images.append(sensor(img, st.blur_sigma, st.noise_sigma,
-                                 stream(st.seed, STREAM_FRAME, camera_key(self.cameras[i].name), n)))
-            masks.append(mask)
+        images, masks, _ = self.frame_layers(solids, f, frame_number, index, tracked)
         return images, masks
 
+    def frame_layers(self, solids: Solids, f: int, frame_number: int | None = None, index=None,
+                     tracked: int | None = None):
+        """(images uint8, masks of the tracked actor, its unoccluded masks or None) of frame ``f``.
+
+        The conditions act here: each camera's exposure times (time offset, open shutter; one render
+        per time, averaged), its gain (lighting, flicker), its noise σ. Masks: pixels the tracked
+        actor (the first ``tracked`` solids; all when None) covers at least half the exposure; the
+        unoccluded masks (occluders only) render it over the plates without the occluders, at the
+        exposure's middle time.
+        """
+        from .actor import at_time
+        from .conditions import exposure_times, gain
+        st, cond = self.settings, self.conditions
+        n = f if frame_number is None else frame_number
+        images, masks, opened = [], [], ([] if self.open_plates is not None else None)
+        for i in (range(len(self.views)) if index is None else index):
+            view, plate, name = self.views[i], self.plates[i], self.cameras[i].name
+            times = exposure_times(f, float(self.offsets[i]), cond)
+            if len(times) == 1 and times[0] == f:
+                img, mask = render_actor(view, plate, solids, f, self.light, st.shadow, tracked=tracked)
+                middle = solids.frames(slice(f, f + 1))
+            else:
+                acc, votes = None, None
+                for t in times:
+                    one = at_time(solids, t)
+                    im, mk = render_actor(view, plate, one, 0, self.light, st.shadow, tracked=tracked)
+                    acc = im if acc is None else acc + im
+                    votes = mk.astype(np.int32) if votes is None else votes + mk
+                img = acc if len(times) == 1 else acc * np.float32(1.0 / len(times))
+                mask = (2 * votes >= len(times)).astype(np.uint8)
+                middle = at_time(solids, float(np.mean(times)))
+            g = gain(cond, st.seed, name, n)
+            if g != 1.0:
+                img = img * np.float32(g)
+            images.append(sensor(img, st.blur_sigma, cond.noise_sigma, stream(st.seed, STREAM_FRAME, camera_key(name), n)))
+            masks.append(mask)
+            if opened is not None:
+                opened.append(render_actor(view, self.open_plates[i], middle, 0, self.light, False,
+                                           tracked=tracked)[1])
+        return images, masks, opened
+
     def plate_frames(self, i: int, count: int) -> list[np.ndarray]:
-        """``count`` noisy frames of camera ``i``'s empty studio."""
-        st = self.settings
-        key = camera_key(self.cameras[i].name)
-        return [sensor(self.plates[i].image, st.blur_sigma, st.noise_sigma, stream(st.seed, STREAM_PLATE, key, k))
-                for k in range(count)]
+        """``count`` noisy frames of camera ``i``'s empty studio (with the conditions' flicker and noise)."""
+        from .conditions import gain
+        st, cond = self.settings, self.conditions
+        name = self.cameras[i].name
+        key = camera_key(name)
+        out = []
+        for k in range(count):
+            g = gain(cond, st.seed, name, k, plate=True)
+            img = self.plates[i].image if g == 1.0 else self.plates[i].image * np.float32(g)
+            out.append(sensor(img, st.blur_sigma, cond.noise_sigma, stream(st.seed, STREAM_PLATE, key, k)))
+        return out
 
 
 # ----------------------------------------------------------------------------------------------

@@ -28,10 +28,12 @@ from ..io import atomic_path
 from ..take import (RIG_FILE, TRUTH_FILE, Take, Truth, calibration_paths, plate_path, read_take, read_truth,
                     read_video, rig_document, video_path, write_truth)
 from ..take.truth import BODY_FIELDS, FORMAT
-from ..vision.calibration import write_camera
+from ..vision.calibration import camera_mapping, write_camera
 from ..vision.camera import Camera
 from .actor import Solids
+from .conditions import CLEARANCE_MM
 from .render import Studio
+from .settings import ClothingSettings
 from .rig import Rig
 
 __all__ = ["write_take", "render_take", "load_take_folder", "StudioTake", "Truth", "read_truth", "write_truth",
@@ -40,6 +42,10 @@ __all__ = ["write_take", "render_take", "load_take_folder", "StudioTake", "Truth
 SHEET_FILE = "contact_sheet.png"
 SHEET_SCALE = 0.5          # contact-sheet tiles are the images at this scale
 SHEET_COLUMNS = 4
+#: the lossless codec a take is stored in after the conditions' lossy codec
+STORE_CODEC = "FFV1"
+#: clothes of a distractor (unlike the default actor's blue shirt and dark trousers)
+DISTRACTOR_CLOTHING = ClothingSettings(shirt=(0.62, 0.18, 0.14), trousers=(0.58, 0.55, 0.48), sleeves="long")
 
 #: the take type (kept under its old name)
 StudioTake = Take
@@ -64,6 +70,53 @@ class _VideoOut:
     def write(self, img: np.ndarray) -> None:
         self.writer.write(img)
         self.count += 1
+
+    def finish(self) -> None:
+        """Nothing to flush (the stack releases the writer)."""
+
+
+class _LossyOut:
+    """A video through the conditions' codec (MJPG at a JPEG quality, or mp4v), stored losslessly (FFV1).
+
+    MJPG frames go through the JPEG codec one by one; mp4v frames are kept and sent through the
+    mp4v writer and reader in :meth:`finish`. ``psnr`` is that of frame ``probe`` after the codec.
+    """
+
+    def __init__(self, stack, path: Path, camera: Camera, fps: float, cond, probe: int = 0):
+        self.out = _VideoOut(stack, path, camera, fps, STORE_CODEC)
+        self.cond, self.fps, self.probe = cond, fps, probe
+        self.held: list[np.ndarray] = []
+        self.psnr = float("nan")
+        self.decoded = None            # frame ``probe`` after the codec
+        self.count = 0
+
+    def write(self, img: np.ndarray) -> None:
+        from .conditions import jpeg_round_trip, psnr
+        if self.cond.video_codec == "MJPG":
+            dec = jpeg_round_trip(img, self.cond.jpeg_quality)
+            if self.count == self.probe:
+                self.psnr, self.decoded = psnr(img, dec), dec
+            self.out.write(dec)
+        else:
+            self.held.append(img)
+        self.count += 1
+
+    def finish(self) -> None:
+        from .conditions import mp4v_round_trip, psnr
+        if self.held:
+            dec = mp4v_round_trip(self.held, self.fps)
+            k = min(self.probe, len(dec) - 1)
+            self.psnr, self.decoded = psnr(self.held[k], dec[k]), dec[k]
+            for im in dec:
+                self.out.write(im)
+            self.held = []
+
+
+def _video_out(stack, path: Path, camera: Camera, fps: float, codec: str, cond, probe: int = 0):
+    """The writer of one video: the plain one, or :class:`_LossyOut` when the conditions name a codec."""
+    if cond is None or cond.video_codec == "none":
+        return _VideoOut(stack, path, camera, fps, codec)
+    return _LossyOut(stack, path, camera, fps, cond, probe)
 
 
 def _label(img: np.ndarray, text: str, org, scale=0.5) -> None:
@@ -115,16 +168,29 @@ def visible_frames(studio: Studio, solids: Solids) -> np.ndarray:
     return out
 
 
-def write_take(out, rig: Rig, settings, solids: Solids, truth: Truth, progress=None, studio: Studio | None = None
-               ) -> Take:
+def write_take(out, rig: Rig, settings, solids: Solids, truth: Truth, progress=None, studio: Studio | None = None,
+               distractor: Solids | None = None) -> Take:
     """Render ``solids`` (one frame per truth frame) with ``rig`` and write the take folder ``out``.
 
     ``settings`` is a StudioSettings; ``progress(f, n_frames, seconds)`` is called after each frame.
+    The capture conditions (:mod:`.conditions`, ``settings.conditions`` / ``degrade``) act on the
+    video; the calibration files and rig.json hold the cameras the tracker is *given* (with the
+    calibration error), truth.h5 the body it is given (scaled), and rig.json's ``take.conditions``
+    records the conditions, the drawn errors and offsets, the codec's PSNR and the occluded share.
+    ``distractor``: a second actor's solids (same frames), rendered but never in the truth or masks.
     """
+    from .actor import concat
+    from .conditions import check_clear, given_cameras, is_clean, record, scaled_body
     out = Path(out)
     if solids.n_frames != truth.n_frames:
         raise ValueError(f"solids have {solids.n_frames} frames, truth {truth.n_frames}")
     studio = studio or Studio(rig.cameras, settings)
+    cond = studio.conditions
+    if distractor is not None and distractor.n_frames != solids.n_frames:
+        raise ValueError(f"distractor has {distractor.n_frames} frames, the actor {solids.n_frames}")
+    check_clear(studio.occluders, solids.bounds)
+    scene_solids = solids if distractor is None else concat(solids, distractor)
+    tracked = None if distractor is None else solids.n_solids
     seen = visible_frames(studio, solids)
     blind = [c.name for c, s in zip(rig.cameras, seen) if not s.any()]
     if blind:
@@ -136,42 +202,112 @@ def write_take(out, rig: Rig, settings, solids: Solids, truth: Truth, progress=N
     masks = {c.name: np.zeros((F, c.height, c.width), dtype=np.uint8) for c in rig.cameras} \
         if settings.save_masks else None
     coverage = np.zeros((len(rig.cameras), F))
+    hidden = np.zeros((len(rig.cameras), 2))           # (visible, unoccluded) actor pixels per camera
     t0 = time.perf_counter()
     with contextlib.ExitStack() as stack:
-        vids = [_VideoOut(stack, video_path(out, c.name), c, rig.fps, settings.codec) for c in rig.cameras]
+        vids = [_video_out(stack, video_path(out, c.name), c, rig.fps, settings.codec, cond, mid)
+                for c in rig.cameras]
         for f in range(F):
-            images, mks = studio.frame(solids, f, frame_number=f)
+            images, mks, opened = studio.frame_layers(scene_solids, f, frame_number=f, tracked=tracked)
             for i, (vw, img) in enumerate(zip(vids, images)):
                 vw.write(img)
                 coverage[i, f] = mks[i].mean()
+                if opened is not None:
+                    hidden[i] += (int(mks[i].sum()), int(opened[i].sum()))
                 if masks is not None:
                     masks[rig.cameras[i].name][f] = mks[i]
             if f == mid:
                 sheet_images = images
             if progress is not None:
                 progress(f, F, time.perf_counter() - t0)
+        plate_psnr = {}
         for i, c in enumerate(rig.cameras):
-            pv = _VideoOut(stack, plate_path(out, c.name), c, rig.fps, settings.codec)
+            pv = _video_out(stack, plate_path(out, c.name), c, rig.fps, settings.codec, cond)
             for img in studio.plate_frames(i, settings.background_frames):
                 pv.write(img)
+            pv.finish()
+            plate_psnr[c.name] = getattr(pv, "psnr", None)
+        for vw in vids:
+            vw.finish()
+        if cond.video_codec != "none" and all(v.decoded is not None for v in vids):
+            sheet_images = [v.decoded for v in vids]         # what the tracker reads
     elapsed = time.perf_counter() - t0
-    for c in rig.cameras:
+    given = given_cameras(rig.cameras, cond, settings.seed)
+    for c in given:
         for path in calibration_paths(out, c.name):
             write_camera(path, c)
-    write_truth(out / TRUTH_FILE, truth, masks)
+    written = truth if cond.body_scale_pct == 0.0 else replace(truth, body=scaled_body(truth.body, cond.body_scale_pct))
+    write_truth(out / TRUTH_FILE, written, masks)
     info = {"format": FORMAT, "frames": F, "source": str(truth.source), "label": truth.label,
-            "frame_start": int(truth.frame_start), "seed": int(settings.seed), "codec": settings.codec,
+            "frame_start": int(truth.frame_start), "seed": int(settings.seed),
+            "codec": settings.codec if cond.video_codec == "none" else STORE_CODEC,
             "synthetic": bool(truth.synthetic),
             "segments": [[str(l), int(a), int(b)] for l, a, b in (truth.segments or ((truth.label, 0, F),))],
             "background_frames": int(settings.background_frames), "render_seconds": round(elapsed, 3),
             "actor_pixels_mean_fraction": {c.name: float(coverage[i].mean()) for i, c in enumerate(rig.cameras)},
             "frames_with_actor": {c.name: int((coverage[i] > 0).sum()) for i, c in enumerate(rig.cameras)}}
+    extra = ()
+    if not is_clean(cond, settings):
+        rec = conditions_record(cond, settings, rig, given, truth, studio, hidden, vids, plate_psnr)
+        info["conditions"] = rec
+        extra = describe_lines(cond, settings, rec)
     with atomic_path(out / RIG_FILE) as tmp:
-        Path(tmp).write_text(json.dumps(rig_document(rig.name, rig.fps, rig.cameras, info), indent=2) + "\n")
+        Path(tmp).write_text(json.dumps(rig_document(rig.name, rig.fps, given, info), indent=2) + "\n")
     lines = (f"take {truth.name}", f"rig {rig.name}, {len(rig.cameras)} cameras", f"{F} frames at {rig.fps:g} Hz",
              "source " + " + ".join(Path(x).name for x in str(truth.source).split(" + ")), f"seed {settings.seed}")
-    write_image(out / SHEET_FILE, contact_sheet(sheet_images, [c.name for c in rig.cameras], mid, lines))
+    write_image(out / SHEET_FILE, contact_sheet(sheet_images, [c.name for c in rig.cameras], mid, lines + extra))
     return read_take(out, need_truth=True)
+
+
+def conditions_record(cond, settings, rig: Rig, given, truth: Truth, studio: Studio, hidden, vids, plate_psnr) -> dict:
+    """rig.json's ``take.conditions``: the settings that are on and what they did, per camera.
+
+    ``calibration_px``: the mean image distance (pixels) between the truth markers of the middle
+    frame projected by the true and by the given camera; ``time_offsets_frames``: the drawn δ_k;
+    ``video_psnr_db`` / ``plate_psnr_db``: PSNR of the middle frame / first plate after the codec;
+    ``occluded_share``: the share of the actor's unoccluded pixels the occluders hide (all frames).
+    """
+    from .conditions import calibration_error, record
+    rec = record(cond, settings)
+    names = [c.name for c in rig.cameras]
+    if any(a is not b for a, b in zip(rig.cameras, given)):
+        X = truth.markers[truth.n_frames // 2]
+        errs = {}
+        for c, g in zip(rig.cameras, given):
+            rvec, dC, s = calibration_error(c, cond, settings.seed)
+            errs[c.name] = {"rotation_deg": float(np.rad2deg(np.linalg.norm(rvec))), "centre_mm": float(np.linalg.norm(dC)),
+                            "focal_pct": float((s - 1.0) * 100.0),
+                            "px": float(np.linalg.norm(c.project(X) - g.project(X), axis=-1).mean())}
+        rec["calibration_error"] = errs
+        rec["true_cameras"] = {c.name: camera_mapping(c) for c in rig.cameras}
+    if np.any(studio.offsets != 0.0):
+        rec["time_offsets_frames"] = {n: float(d) for n, d in zip(names, studio.offsets)}
+    if cond.video_codec != "none":
+        rec["video_psnr_db"] = {n: float(v.psnr) for n, v in zip(names, vids)}
+        rec["plate_psnr_db"] = {n: float(plate_psnr[n]) for n in names}
+    if studio.open_plates is not None:
+        share = {n: float(1.0 - h[0] / h[1]) if h[1] > 0 else 0.0 for n, h in zip(names, hidden)}
+        rec["occluded_share"] = share
+        tot = hidden.sum(0)
+        rec["occluded_share_all"] = float(1.0 - tot[0] / tot[1]) if tot[1] > 0 else 0.0
+        rec["occluders"] = [{"camera": n, "min_mm": lo.tolist(), "max_mm": hi.tolist()} for n, lo, hi in studio.occluders]
+    return rec
+
+
+def describe_lines(cond, settings, rec: dict) -> tuple[str, ...]:
+    """The contact sheet's lines of the conditions, with the measured figures (PSNR, occluded share)."""
+    from .conditions import describe
+    lines = list(describe(cond, settings))
+    if "video_psnr_db" in rec:
+        v = [x for x in rec["video_psnr_db"].values() if np.isfinite(x)]
+        if v:
+            lines.append(f"video PSNR {min(v):.1f}-{max(v):.1f} dB")
+    if "calibration_error" in rec:
+        px = [e["px"] for e in rec["calibration_error"].values()]
+        lines.append(f"calibration error {np.mean(px):.1f} px mean")
+    if "occluded_share_all" in rec:
+        lines.append(f"actor hidden {100 * rec['occluded_share_all']:.0f} %")
+    return tuple(lines)
 
 
 # ----------------------------------------------------------------------------------------------
@@ -218,7 +354,32 @@ def studio_rig(settings, base=None) -> Rig:
     rig = rig.select(settings.cameras)
     if settings.image_size is not None:
         rig = rig.resized(*settings.image_size)
+    from .conditions import resolve
+    if resolve(settings).grey:                 # the conditions' grey sensors
+        rig = replace(rig, cameras=tuple(replace(c, grey=True) for c in rig.cameras))
     return rig
+
+
+def distractor_solids(cond, fps: float, n_frames: int) -> Solids | None:
+    """The distractor of the conditions (None when there is none): its mocap take at ``fps`` from
+    ``distractor_start``, ``n_frames`` long (its last frame held when it is shorter), its ground path
+    centred on ``distractor_offset_mm``, in clothes other than the actor's."""
+    if cond.distractor is None:
+        return None
+    from ..motion.skeleton import read_mocap, resample
+    from .actor import actor_from_clip, translated
+    clip = resample(read_mocap(cond.distractor), fps)
+    start = int(cond.distractor_start)
+    if start >= clip.n_frames:
+        raise InputError(f"studio.degrade.distractor_start: {start} is beyond the {clip.n_frames} frames of "
+                         f"{cond.distractor} at {fps:g} fps; lower it")
+    sub = clip.frames(start, min(clip.n_frames, start + n_frames))
+    solids = actor_from_clip(sub, DISTRACTOR_CLOTHING)
+    if solids.n_frames < n_frames:
+        idx = np.minimum(np.arange(n_frames), solids.n_frames - 1)
+        solids = solids.frames(idx)
+    _, P = sub.global_transforms()
+    return translated(solids, centre_offset(P[:, 0, :2], cond.distractor_offset_mm))
 
 
 def _part_clip(cfg, seq, where: str, fps: float, cap: int | None):
@@ -289,15 +450,30 @@ def render_take(cfg, out=None, progress=None, frames: int | None = None) -> Take
                   body=ret.body, joint_names=tuple(sub.skeleton.names), joint_positions=P, source=source,
                   seed=int(st.seed), frame_start=start, residual_mm=float(ret.residual_mm), label=label,
                   segments=tuple(segments), synthetic=synthetic)
-    solids = actor_from_clip(sub, st.clothing)
+    from .actor import inflated
+    from .conditions import resolve
+    cond = resolve(st)
+    solids = inflated(actor_from_clip(sub, st.clothing), cond.clothing_margin_mm)
     if st.center:
         off = centre_offset(P[:, 0, :2], VOLUME_TARGET[:2])
         truth = shifted_truth(truth, off)
         solids = translated(solids, off)
+    distractor = distractor_solids(cond, st.fps, solids.n_frames)
+    if distractor is not None:
+        gap = np.linalg.norm(truth.joint_positions[:, 0, :2] - distractor_pelvis(distractor), axis=-1).min()
+        if gap < 2 * CLEARANCE_MM + 400.0:
+            raise InputError(f"studio.degrade.distractor_offset_mm: the distractor comes within {gap:.0f} mm of "
+                             f"the actor; move it further away")
 
     def per_frame(f, n, seconds):
         if progress is not None:
             rate = (f + 1) * len(rig.cameras) / max(seconds, 1e-9)
             progress(f"render: frame {f + 1}/{n}  {rate:.1f} camera-frames/s")
 
-    return write_take(out, rig, st, solids, truth, progress=per_frame)
+    return write_take(out, rig, st, solids, truth, progress=per_frame, distractor=distractor)
+
+
+def distractor_pelvis(solids: Solids) -> np.ndarray:
+    """(F, 2) ground position of a distractor: the centre of its solids' bounding boxes."""
+    lo, hi = solids.bounds[..., 0, :2].min(1), solids.bounds[..., 1, :2].max(1)
+    return 0.5 * (lo + hi)

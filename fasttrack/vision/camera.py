@@ -167,6 +167,20 @@ class Camera:
         return np.stack([u, v], axis=-1)
 
 
+def perturbed(camera: "Camera", rvec_camera, centre_offset, focal_scale: float = 1.0) -> "Camera":
+    """``camera`` with a calibration error: R' = rodrigues(rvec_camera)·R, C' = C + centre_offset, fc' = fc·focal_scale.
+
+    ``rvec_camera`` (3,) radians is a rotation in the camera's own frame (about its x, y, z axes),
+    ``centre_offset`` (3,) mm moves the optical centre in the world; T' = −R' C'. Principal point,
+    distortion and skew are kept. A point on the optical axis at depth Z then moves by about
+    fx·tan θ pixels for a rotation θ about the camera's y axis, and by fx·d / Z for a centre
+    offset d along its x axis.
+    """
+    R = rodrigues(np.asarray(rvec_camera, dtype=np.float64)) @ camera.R
+    C = camera.center + np.asarray(centre_offset, dtype=np.float64)
+    return replace(camera, R=R, T=-R @ C, fc=camera.fc * float(focal_scale))
+
+
 def rodrigues(rvec) -> np.ndarray:
     """Rotation matrix (3,3) of a rotation vector: R = I + sinθ [k]× + (1 − cosθ) [k]×², θ = |rvec|."""
     r = np.asarray(rvec, dtype=np.float64).ravel()
