@@ -52,6 +52,48 @@ def health_lines(rows: Sequence[HealthRow], ess_fraction: float) -> list[str]:
     return ["## Health", ""] + table + ["", HEALTH_NOTE, ""]
 
 
+class LostRow(NamedTuple):
+    """Lost and found without ground truth (tracker.lost) of one method over its runs."""
+    method: str
+    runs: int
+    runs_lost: int                # runs with any lost frame
+    lost_frames: int              # lost frames summed over runs
+    reinit: int                   # re-initialisations summed over runs
+    where: str                    # the lost frames of each lost run ("seed 0: 40-99; …")
+
+
+LOST_NOTE = ("Lost without ground truth: {frames} consecutive frames where the estimated body covered less than "
+             "{coverage:.0%} of the foreground or less than {overlap:.0%} of its silhouette lay on it, or every "
+             "weight was zero (tracker.lost).")
+
+
+def lost_lines(rows: Sequence[LostRow], frames: int, coverage: float, overlap: float) -> list[str]:
+    """The "Lost and found" section: one row per method, when any run was lost (else no section)."""
+    if not any(r.runs_lost or r.reinit for r in rows):
+        return []
+    table = _table(["Method", "Runs", "Runs lost", "Lost frames", "Re-initialised", "Where"],
+                   [[r.method, str(r.runs), str(r.runs_lost), str(r.lost_frames), str(r.reinit), r.where or "–"]
+                    for r in rows])
+    return (["## Lost and found (no ground truth)", ""] + table
+            + ["", LOST_NOTE.format(frames=frames, coverage=coverage, overlap=overlap), ""])
+
+
+def start_lines(start: dict, picture: str | None = None) -> list[str]:
+    """The "Start" section of ``init: search``: heading, height, the search's score, and its picture."""
+    if not start:
+        return []
+    rows = [["Frame", str(int(start.get("frame", 0)))],
+            ["Heading", f"{np.degrees(float(start['heading'])) % 360:.0f}° (chosen by {start['decided_by']})"],
+            ["Body height", f"{float(start['height']):.0f} mm"],
+            ["Log-likelihood of the start", f"{float(start['score']):.2f}"],
+            ["Best facing the other way", f"{float(start['opposite']):.2f}"],
+            ["Travel of the foreground", f"{float(start['travel']):.1f} mm/frame"]]
+    out = ["## Start (automatic search)", ""] + _table(["", "Chosen"], rows) + [""]
+    if picture:
+        out += [f"![The start over each camera]({picture})", ""]
+    return out
+
+
 class TrackSummary(NamedTuple):
     """What a take without ground truth can say of a method: runs, tracked frames, ESS (mean, std over runs, min)."""
     method: str
@@ -103,23 +145,25 @@ def _check_segments(segments, T: int) -> list[tuple[str, int, int]]:
 def render_report(methods: Sequence[MethodErrors], title: str = "Tracking results", segments=(),
                   lost_mm: float | None = None, lost_frames: int | None = None, notes: Sequence[str] = (),
                   figures: Sequence[tuple[str, str]] = (), config_text: str | None = None,
-                  frame_offset: int = 0, tracks: Sequence[TrackSummary] = (), health: Sequence[str] = ()) -> str:
+                  frame_offset: int = 0, tracks: Sequence[TrackSummary] = (), health: Sequence[str] = (),
+                  start: Sequence[str] = ()) -> str:
     """The markdown text of the report (see the module docstring). ``figures`` are (caption, relative path).
 
     ``segments`` index the error arrays (0 = first tracked frame); column headings show them as
     video frame numbers, ``frame_offset`` + index (the plots' ``frame_offset``). With no
     ``methods`` (a take without ground truth) ``tracks`` must list the methods' summaries.
-    ``health``: the lines of :func:`health_lines` (placed before the figures).
+    ``health``: the lines of :func:`health_lines` and :func:`lost_lines` (placed before the figures);
+    ``start``: those of :func:`start_lines` (after the title).
     """
     if not methods and not tracks:
         raise ValueError("render_report needs at least one method (or, without ground truth, its tracks)")
     if not methods:
-        lines = [f"# {title}", ""] + _no_truth_lines(tracks, frame_offset) + list(health)
+        lines = [f"# {title}", ""] + list(start) + _no_truth_lines(tracks, frame_offset) + list(health)
         return "\n".join(lines + _tail(figures, notes, config_text))
     T = max(m.frames for m in methods)
     segs = _check_segments(segments, T)
     runs = sorted({m.runs for m in methods})
-    lines = [f"# {title}", ""]
+    lines = [f"# {title}", ""] + list(start)
     o = int(frame_offset)
     lines += [f"Mean 15-marker error (mm), mean ± std over {', '.join(map(str, runs))} run(s) per method; "
               f"{T} tracked frames (video frames [{o}, {o + T})).", ""]

@@ -2,9 +2,11 @@
 
 A job file (``jobs/<key>.h5``, format :data:`JOB_FORMAT`, written by
 :func:`fasttrack.experiment.runner.run_job`) holds per-frame datasets ``frames``, ``estimates``
-(T, 40), ``ess``, ``posterior`` (T, K), ``degenerate``, ``init_poses``, ``markers`` and, with ground
-truth, ``marker_errors`` (T, 15) and ``errors``; attributes ``method``, ``seed``, ``cameras``,
-``key``, ``stamp``, ``seconds_<stage>``, ``init`` and the resolved ``config``.
+(T, 40), ``ess``, ``posterior`` (T, K), ``degenerate``, ``init_poses``, ``markers``, the no-truth
+signals ``lost``, ``reinit``, ``coverage``, ``overlap``, ``estimate_loglik`` (fasttrack.tracking.lost)
+and, with ground truth, ``marker_errors`` (T, 15) and ``errors``; attributes ``method``, ``seed``,
+``cameras``, ``key``, ``stamp``, ``seconds_<stage>``, ``init``, ``start_<name>`` (an ``init: search``
+start: heading, height, score, …) and the resolved ``config``.
 """
 from __future__ import annotations
 
@@ -18,10 +20,12 @@ from ..config import dump_config
 from ..errors import InputError
 from ..evaluation.metrics import MethodErrors
 from ..evaluation.plots import plot_component_posterior, plot_frame_errors, plot_per_camera
-from ..evaluation.report import HealthRow, TrackSummary, health_lines, write_report
+from ..evaluation.report import (HealthRow, LostRow, TrackSummary, health_lines, lost_lines, start_lines,
+                                 write_report)
 from ..io import atomic_path
 from ..models.io import load_model
-from ..vision.overlay import write_overlay_video
+from ..tracking.lost import frame_ranges, ranges_text
+from ..vision.overlay import draw_pose, write_overlay_video
 from .artefacts import log, method_models, observations_path
 from .plan import method_by_name
 from .takes import has_truth, load_take, take_body, take_dir
@@ -82,6 +86,47 @@ def _health_row(name: str, runs: list[dict], particles: int) -> HealthRow:
                      sum(bool(j.get("stopped", False)) for j in runs))
 
 
+def _lost_row(name: str, runs: list[dict]) -> LostRow:
+    """Lost frames and re-starts of a method's runs (job files before tracker.lost: none)."""
+    lost = [np.asarray(j.get("lost", np.zeros(0, bool)), dtype=bool) for j in runs]
+    again = [int(np.sum(j.get("reinit", 0))) for j in runs]
+    where = "; ".join(f"seed {j['seed']}: {ranges_text(frame_ranges(f, int(j['frames'][0])))}"
+                      for j, f in sorted(zip(runs, lost), key=lambda r: r[0]["seed"]) if f.any())
+    return LostRow(name, len(runs), sum(bool(f.any()) for f in lost), sum(int(f.sum()) for f in lost), sum(again),
+                   where)
+
+
+def _start_of(job: dict) -> dict:
+    """The ``start_<name>`` attributes of a job file (an ``init: search`` start), as {name: value}."""
+    return {k[len("start_"):]: v for k, v in job.items() if k.startswith("start_")}
+
+
+def write_start_picture(path: Path, take, pose: np.ndarray, body, columns: int = 2) -> Path:
+    """A PNG of the start pose's outlines over frame 0 of every camera, tiled ``columns`` wide."""
+    import cv2
+    tiles = []
+    for cam in take.cameras:
+        cap = cv2.VideoCapture(str(take.videos[cam.name]))
+        ok, frame = cap.read()
+        cap.release()
+        if not ok:
+            raise InputError(f"{take.videos[cam.name]}: frame 0 cannot be read; re-encode the video")
+        img = draw_pose(frame, pose, body, cam, thickness=2)
+        cv2.putText(img, cam.name, (8, 24), cv2.FONT_HERSHEY_SIMPLEX, 0.7, (255, 255, 255), 2, cv2.LINE_AA)
+        tiles.append(img)
+    h = max(t.shape[0] for t in tiles)
+    w = max(t.shape[1] for t in tiles)
+    rows = -(-len(tiles) // columns)
+    sheet = np.zeros((rows * h, columns * w, 3), dtype=np.uint8)
+    for i, t in enumerate(tiles):
+        r, c = divmod(i, columns)
+        sheet[r * h:r * h + t.shape[0], c * w:c * w + t.shape[1]] = t
+    with atomic_path(path) as tmp:
+        if not cv2.imwrite(str(tmp), sheet):
+            raise InputError(f"{path}: cannot write the start picture; check the output folder")
+    return path
+
+
 def collect(cfg, paths, progress=log, overlay: bool = True) -> Path:
     """Gather job files into results.h5, report.md, PNG plots and overlay videos; returns report.md."""
     out = Path(cfg.output)
@@ -132,6 +177,14 @@ def collect(cfg, paths, progress=log, overlay: bool = True) -> Path:
     timing = [_timing_line(meth, cams, groups[(cams, meth)]) for cams, meth in keys]
     health = health_lines([_health_row(f"{meth} @ {'+'.join(cams)}" if mono else meth, groups[(cams, meth)],
                                        int(cfg.tracker.particles)) for cams, meth in keys], LOW_ESS_FRACTION)
+    rule = cfg.tracker.lost
+    health += lost_lines([_lost_row(f"{meth} @ {'+'.join(cams)}" if mono else meth, groups[(cams, meth)])
+                          for cams, meth in keys], rule.frames, rule.coverage, rule.overlap)
+    start = _start_of(jobs[0])
+    picture = None
+    if start and overlay:
+        picture = write_start_picture(out / "start.png", take, np.asarray(jobs[0]["init_poses"])[0],
+                                      take_body(cfg, take)).name
     n_take = len(take.poses) if truth and take.poses is not None else _observed_frames(cfg)
     notes = [f"Take: {take_dir(cfg)} ({n_take} frames at {take.fps:g} fps; tracked frames "
              f"{int(frames[0])}..{int(frames[T - 1])}); {cfg.tracker.particles} particles; "
@@ -144,7 +197,8 @@ def collect(cfg, paths, progress=log, overlay: bool = True) -> Path:
     report = write_report(out / "report.md", errors, title=f"{cfg.name}", segments=segments,
                           lost_mm=cfg.evaluation.lost_mm, lost_frames=cfg.evaluation.lost_frames,
                           notes=notes, figures=figures, config_text=dump_config(cfg),
-                          frame_offset=int(frames[0]), tracks=() if truth else tracks, health=health)
+                          frame_offset=int(frames[0]), tracks=() if truth else tracks, health=health,
+                          start=start_lines(start, picture))
     write_results(out / "results.h5", cfg, take if truth else None, jobs, frames[:T])
     if overlay:
         write_overlays(cfg, take, groups, keys, frames[:T], progress)

@@ -23,6 +23,7 @@ import numpy as np
 from .. import __version__
 from .._jit import set_threads
 from ..body.kinematics import pose_markers
+from ..body.model import standing_height as body_rest_height
 from ..config import dump_config
 from ..errors import InputError
 from ..evaluation.metrics import marker_errors
@@ -30,10 +31,12 @@ from ..io import atomic_path
 from ..models.io import load_model
 from ..tracking.dynamics import BaselineDynamics
 from ..tracking.filters import make_filter, run_filter, weighted_counts
-from ..tracking.initial import INIT_FRAMES, initial_poses_from_file, search_start
+from ..tracking.initial import (INIT_FRAMES, decisive_travel, initial_poses_from_file, search_frame, search_start,
+                                travel_velocity)
+from ..tracking.lost import LostMonitor, frame_ranges, monitor_settings, ranges_text, run_with_recovery
 from ..tracking.methods import MethodSpec
 from ..tracking.prior_dynamics import PriorDynamics
-from ..tracking.scoring import PoseLikelihood
+from ..tracking.scoring import PoseLikelihood, pose_likelihood
 from ..vision.observe import StoredObservations
 from . import artefacts
 from .artefacts import (PREDICTION_ONLY, job_inputs, job_is_current, job_stamp, log, method_models,
@@ -149,6 +152,28 @@ def run_search(cfg, observations, body, start: int = 0, frames: int | None = Non
                         t.annealing.survival, t.annealing.shrink, start=start, n_frames=frames)
 
 
+def relocate_poses(cfg, observations, body, t: int) -> np.ndarray | None:
+    """Re-start poses (2, 40) for frame t (rows t−1, t): the one-frame search on frame t, its front/back
+    by the travel of the foreground over the ``search.frames`` frames up to t (none after it is read);
+    None when frame t has no foreground to search."""
+    s = cfg.tracker.search
+    z = float(body_rest_height(body))
+    window = range(max(0, t - s.frames + 1), t + 1)
+    v = travel_velocity(observations, window, z)
+    lik = PoseLikelihood(body, cfg.likelihood)
+    obs = observations[t]
+    rng = np.random.default_rng([int(cfg.seed), SEARCH_STREAM, int(t)])
+    try:
+        res = search_frame(obs, body, lik.bind(obs), s, cfg.tracker.particles, rng, cfg.tracker.annealing.survival,
+                           cfg.tracker.annealing.shrink, travel=v, frames=len(window), where=f"frame {t}")
+    except InputError:                           # nothing to find on this frame: keep tracking
+        return None
+    x = np.repeat(res.poses[-1:], 2, axis=0)
+    if decisive_travel(v, len(window), s.travel):
+        x[0, :2] -= v
+    return x
+
+
 def search_record(res, body) -> dict:
     """The job-file attributes of a search's start (``start_<name>``)."""
     return {"heading": float(res.heading), "height": float(body.height), "score": float(res.score),
@@ -188,6 +213,12 @@ def track(cfg, method: MethodSpec, models: tuple, observations: StoredObservatio
     no_fg = np.zeros(len(frames_idx), dtype=bool)
     lost = [0]                                   # consecutive frames with every weight zero
     stop = int(cfg.tracker.stop_lost)
+    rule = cfg.tracker.lost
+    lk = cfg.likelihood
+    mon_settings = monitor_settings(lk)
+    monitor = LostMonitor(len(frames_idx), lambda x, o: pose_likelihood(x, body, o, mon_settings), rule,
+                          (lk.silhouette, lk.bidirectional, lk.edge), lk.sigma)
+    current = [None]
     t_start = time.perf_counter()
 
     def frames_to_track():
@@ -195,6 +226,7 @@ def track(cfg, method: MethodSpec, models: tuple, observations: StoredObservatio
             if stop and lost[0] >= stop:
                 return
             obs = observations[t]
+            current[0] = obs
             no_fg[i] = not obs.fg.any()
             yield watch.likelihood(lik.bind(obs))
 
@@ -204,17 +236,33 @@ def track(cfg, method: MethodSpec, models: tuple, observations: StoredObservatio
             posterior[i] = weighted_counts(s.weighted.state["component"], s.weighted.weights.W, K)
         else:
             posterior[i, 0] = 1.0
+        fired = monitor.update(i, s.estimate, current[0], s.degenerate)
         if progress is not None and (i % 10 == 0 or i == len(frames_idx) - 1):
             el = time.perf_counter() - t_start
             progress(i + 1, len(frames_idx), el)
+        return fired
 
     rng = np.random.default_rng([int(cfg.seed), int(seed)])
-    res = run_filter(filt, init_poses, cfg.tracker.particles, frames_to_track(), rng, on_frame=on_frame)
+    if not rule.reinit:
+        res = run_filter(filt, init_poses, cfg.tracker.particles, frames_to_track(), rng, on_frame=on_frame)
+        restarted = np.zeros(len(res.ess), dtype=bool)
+    else:
+        def relocate(i, s):
+            if int(restarts[0]) >= rule.max_reinit:
+                return None
+            restarts[0] += 1
+            monitor.reset()
+            lost[0] = 0
+            return relocate_poses(cfg, observations, body, int(frames_idx[i]))
+        restarts = [0]
+        res, restarted = run_with_recovery(filt, init_poses, cfg.tracker.particles, frames_to_track(), rng,
+                                           on_frame, relocate)
     n = len(res.ess)                             # fewer than planned when stopped (tracker.stop_lost)
     seconds = dict(watch.seconds, total=time.perf_counter() - t_start)
     seconds["resample_other"] = seconds["total"] - seconds["predict"] - seconds["likelihood"]
     return dict(frames=frames_idx[:n], estimates=res.estimates, ess=res.ess, posterior=posterior[:n],
-                degenerate=res.degenerate, no_foreground=no_fg[:n],
+                degenerate=res.degenerate, no_foreground=no_fg[:n], lost=monitor.lost[:n], reinit=restarted[:n],
+                coverage=monitor.coverage[:n], overlap=monitor.overlap[:n], estimate_loglik=monitor.loglik[:n],
                 low_ess=res.ess < LOW_ESS_FRACTION * cfg.tracker.particles, init_poses=init_poses,
                 init=init_text, start=start, stopped=n < len(frames_idx)), seconds
 
@@ -272,7 +320,28 @@ def run_job(cfg, job: Job, threads: int = 0, progress=log) -> Path:
                  f"{seconds['total']:.1f} s")
     if warning:
         progress(f"  warning: {job.key}: {warning}")
+    lost = lost_line(result, cfg.tracker.lost)
+    if lost:
+        progress(f"  lost: {job.key}: {lost}")
     return out
+
+
+def lost_line(result: dict, rule) -> str:
+    """One line on the frames a track was lost (tracker.lost, no ground truth used) and re-started; "" if none."""
+    fr = result["frames"]
+    if not len(fr) or not result["lost"].any():
+        return ""
+    off = int(fr[0])
+    text = (f"lost at frames {ranges_text(frame_ranges(result['lost'], off))} (the estimate covered less than "
+            f"{rule.coverage:.0%} of the foreground or lay less than {rule.overlap:.0%} on it for {rule.frames} "
+            f"frames)")
+    again = np.flatnonzero(result["reinit"])
+    if again.size:
+        text += "; re-initialised by search at frame" + ("s " if again.size > 1 else " ") + ", ".join(
+            str(off + int(i)) for i in again)
+    elif not rule.reinit:
+        text += "; tracker.lost.reinit: true re-starts it by search"
+    return text
 
 
 def health_warning(result: dict, particles: int, stopped: bool = False) -> str:

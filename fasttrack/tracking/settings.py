@@ -109,6 +109,22 @@ class SearchSettings:
 
 
 @dataclass(frozen=True)
+class LostSettings:
+    """``tracker.lost``: when a track without ground truth is called lost (fasttrack.tracking.lost).
+
+    A frame is off when the estimated body covers less than ``coverage`` of the foreground, or less
+    than ``overlap`` of its silhouette lies on it, or every weight was zero; ``frames`` consecutive
+    off frames are a lost track. ``reinit``: re-start there by the one-frame search, at most
+    ``max_reinit`` times a job.
+    """
+    coverage: float = bounded(0.3, ge=0, le=1, doc="least share of the foreground the estimate covers")
+    overlap: float = bounded(0.3, ge=0, le=1, doc="least share of the estimate's silhouette on the foreground")
+    frames: int = bounded(5, ge=1, doc="consecutive off frames that make a lost track")
+    reinit: bool = False
+    max_reinit: int = bounded(3, ge=0)
+
+
+@dataclass(frozen=True)
 class TrackerSettings:
     """The ``tracker:`` section. ``particles`` is the count in every layer of an annealed filter
     (for the likelihood cost of SIR with P particles use P / layers)."""
@@ -148,9 +164,12 @@ class TrackerSettings:
     #: stop a job after this many consecutive frames where every weight was zero (the person is
     #: lost; fasttrack.experiment.runner); 0: never stop
     stop_lost: int = bounded(0, ge=0)
+    #: the lost rule without ground truth and re-initialisation by search (fasttrack.tracking.lost)
+    lost: LostSettings = field(default_factory=LostSettings)
 
     #: later additions, left out of artefact stamps at their defaults (fasttrack.experiment.artefacts)
-    STAMP_OMIT_AT_DEFAULT: ClassVar[tuple[str, ...]] = ("init", "body_height", "prior_fallback", "stop_lost")
+    STAMP_OMIT_AT_DEFAULT: ClassVar[tuple[str, ...]] = ("init", "body_height", "prior_fallback", "stop_lost",
+                                                          "lost")
 
     def __post_init__(self):
         for key in ("methods", "cameras"):

@@ -1,0 +1,108 @@
+"""Lost and found without ground truth: the rule fires on a diverged track and not on a good one; re-start by search."""
+import shutil
+
+import h5py
+import numpy as np
+
+from fasttrack.body.model import body_from_lengths, rest_pose
+from fasttrack.config import load_config
+from fasttrack.experiment.runner import run_all
+from fasttrack.tracking.lost import LostMonitor, frame_ranges, monitor_settings, ranges_text
+from fasttrack.tracking.scoring import pose_likelihood
+from fasttrack.tracking.settings import LostSettings
+from fasttrack.vision.camera import look_at
+from fasttrack.vision.naive import make_synthetic_observation
+from fasttrack.vision.settings import LikelihoodSettings
+
+from conftest import TINY
+
+BODY = body_from_lengths(1750.0)
+CAMS = [look_at(f"C{i}", p, (0, 0, 950), focal=700.0) for i, p in enumerate([(3000, 0, 1800), (0, 3500, 1800)])]
+
+
+def _monitor(T, rule):
+    lk = LikelihoodSettings()
+    ms = monitor_settings(lk)
+    return LostMonitor(T, lambda x, o: pose_likelihood(x, BODY, o, ms), rule, (lk.silhouette, lk.bidirectional,
+                                                                             lk.edge), lk.sigma)
+
+
+def test_monitor_signals_and_rule():
+    x = rest_pose(BODY)
+    obs = make_synthetic_observation(x, BODY, CAMS, scale=0.25)
+    away = x.copy()
+    away[0] += 2500.0                                          # the estimate 2.5 m beside the person
+    half = x.copy()
+    half[0] += 150.0                                           # 15 cm off: still on the person
+    rule = LostSettings(frames=3)
+    m = _monitor(8, rule)
+    fired = [m.update(i, e, obs, False) for i, e in enumerate([x, half, away, away, away, away, x, away])]
+    assert m.coverage[0] > 0.8 and m.overlap[0] > 0.8 and m.coverage[1] > 0.3 and m.overlap[1] > 0.3
+    # 2.5 m off, in front of camera C0: it hides the person there (coverage 1) but lies beside them
+    assert m.overlap[2] < 0.2 and m.loglik[0] > m.loglik[2]
+    far = x.copy()
+    far[0] += 20000.0                                          # out of every view
+    m.update(7, far, obs, False)
+    assert m.coverage[7] == 0.0 and m.overlap[7] == 0.0
+    assert fired == [False, False, False, False, True, False, False, False]
+    assert m.lost.tolist() == [False, False, True, True, True, True, False, False]
+    assert m.off.tolist() == [False, False, True, True, True, True, False, True]
+    d = _monitor(3, LostSettings(frames=2))                    # every weight zero is off even on the person
+    assert [d.update(i, x, obs, True) for i in range(3)] == [False, True, False] and d.lost.all()
+    assert ranges_text(frame_ranges(m.lost, 10)) == "12-15" and ranges_text(frame_ranges([1, 0, 1], 0)) == "0, 2"
+
+
+def _lost(out, key):
+    with h5py.File(out / "jobs" / f"{key}.h5", "r") as f:
+        return f["lost"][()], f["reinit"][()], f["coverage"][()], f["estimates"][()], f["errors"][()]
+
+
+def test_good_track_is_not_lost(tiny_run, tmp_path, capsys):
+    out = tmp_path / "good"
+    shutil.copytree(tiny_run, out, ignore=shutil.ignore_patterns("jobs", "report.md", "results.h5"))
+    run_all(load_config(TINY, {"output": str(out), "evaluation": {"runs": 1},
+                               "tracker": {"frames": 6, "lost": {"frames": 2}}}))
+    assert "lost:" not in capsys.readouterr().err
+    for key in ("baseline__BW1-BW2__s0", "crbm__BW1-BW2__s0"):
+        lost, reinit, cov, _, _ = _lost(out, key)
+        assert not lost.any() and not reinit.any() and np.all(cov > 0.3), (key, cov)
+    assert "## Lost and found" not in (out / "report.md").read_text()
+
+
+def test_diverged_track_is_lost_and_found_again(tiny_run, tmp_path, capsys):
+    out = tmp_path / "diverged"
+    shutil.copytree(tiny_run, out, ignore=shutil.ignore_patterns("jobs", "report.md", "results.h5"))
+    over = {"output": str(out), "evaluation": {"runs": 1},
+            "tracker": {"frames": 8, "methods": ["baseline"], "diffusion": {"angle": 10.0}, "lost": {"frames": 2}}}
+    run_all(load_config(TINY, over))
+    lines = [ln for ln in capsys.readouterr().err.splitlines() if "lost:" in ln]
+    assert len(lines) == 1 and "lost at frames 2-7" in lines[0] and "reinit: true" in lines[0], lines
+    lost, reinit, cov, _, err = _lost(out, "baseline__BW1-BW2__s0")
+    assert lost.all() and not reinit.any()
+    report = (out / "report.md").read_text()
+    assert "## Lost and found" in report and "| baseline | 1 | 1 | 6 | 0 | seed 0: 2-7 |" in report
+    # re-started by search where the rule fires (frame 3): its estimate there is the found person
+    over["tracker"]["lost"] = {"frames": 2, "reinit": True, "max_reinit": 1}
+    run_all(load_config(TINY, over))
+    lines = [ln for ln in capsys.readouterr().err.splitlines() if "lost:" in ln]
+    assert len(lines) == 1 and "re-initialised by search at frame 3" in lines[0], lines
+    lost2, reinit2, cov2, est2, err2 = _lost(out, "baseline__BW1-BW2__s0")
+    assert reinit2.tolist() == [False, True, False, False, False, False]
+    assert err2[1] < 0.5 * err[1] and err2[1] < 150.0, (err2, err)         # frame 3: the search found the person
+
+
+def test_report_shows_the_search_start(tiny_run, tmp_path):
+    out = tmp_path / "start"
+    shutil.copytree(tiny_run, out, ignore=shutil.ignore_patterns("jobs", "report.md", "results.h5"))
+    run_all(load_config(TINY, {"output": str(out), "evaluation": {"runs": 1},
+                               "tracker": {"frames": 6, "methods": ["baseline"], "init": "search",
+                                           "search": {"frames": 4, "rounds": 1}}}))
+    report = (out / "report.md").read_text()
+    assert "## Start (automatic search)" in report and "![The start over each camera](start.png)" in report
+    with h5py.File(out / "jobs" / "baseline__BW1-BW2__s0.h5", "r") as f:
+        heading, height = f.attrs["start_heading"], f.attrs["start_height"]
+        assert f.attrs["start_decided_by"] in ("travel", "likelihood") and np.isfinite(f.attrs["start_score"])
+    assert f"| Body height | {height:.0f} mm |" in report and f"{np.degrees(heading) % 360:.0f}°" in report
+    import cv2
+    sheet = cv2.imread(str(out / "start.png"))
+    assert sheet.shape == (240, 640, 3) and sheet.std() > 10          # two 320×240 cameras side by side
