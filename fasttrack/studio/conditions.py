@@ -152,11 +152,13 @@ def describe(c: Conditions, st) -> tuple[str, ...]:
             parts.append(f"distractor {Path(v).stem}")
         elif name == "occluder":
             parts.append(f"{v} {c.occluder_width_mm:g} mm")
+        elif name == "noise_sigma":
+            parts.append(f"noise sigma {v:g}")
         else:
             parts.append(f"{label} {v:g}{'' if unit in ('', 'frame') else ' ' + unit}")
     lines, line = [f"conditions {c.name}"], ""
     for p in parts:
-        if line and len(line) + len(p) + 2 > 34:
+        if line and len(line) + len(p) + 2 > 40:
             lines.append(line)
             line = p
         else:

@@ -138,8 +138,9 @@ def contact_sheet(images, names, frame: int, info: tuple[str, ...] = (), scale: 
     tw = max(t.shape[1] for t in tiles)
     if info:
         card = np.full((th, tw, 3), 40, dtype=np.uint8)
+        step = min(20, (th - 12) // len(info))            # more lines than fit at 20 px: closer lines
         for k, line in enumerate(info):
-            _label(card, line, (8, 22 + 20 * k), 0.45)
+            _label(card, line, (8, (22 if step == 20 else 16) + step * k), 0.45 if step >= 16 else 0.38)
         tiles.append(card)
     cols = min(columns, len(tiles))
     rows = -(-len(tiles) // cols)
