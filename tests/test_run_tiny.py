@@ -162,7 +162,7 @@ def test_search_init_places_the_body_on_the_take(tiny_run):
                                                                   "search": {"rounds": 2}}})
     take = takes.load_take(takes.take_dir(cfg))
     res = _track(cfg, frames=4)
-    assert res["frames"][0] == 1 and np.isfinite(res["estimates"]).all()
+    assert res["frames"][0] == 2 and np.isfinite(res["estimates"]).all()   # the search gives frames 0-1, as the truth
     x0 = res["init_poses"][0]
     # two cameras at 160x120: the ground position is found; the heading may not be
     assert np.linalg.norm(x0[:2] - take.poses[0, :2]) < 150.0, (x0[:2], take.poses[0, :2])
