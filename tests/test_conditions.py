@@ -403,3 +403,32 @@ def test_config_section_and_errors(tmp_path):
     p.write_text(text.replace("../", str(ROOT) + "/").replace("occluder_width_mm: 250", "noise_sigma: -1"))
     with pytest.raises(InputError, match="noise_sigma"):
         load_config(p)
+
+
+def test_render_command_with_conditions(tmp_path, capsys):
+    import yaml
+    from fasttrack.cli import main
+    amc = {"file": str(ROOT / "data/mocap/cmu/amc/35/30fps/35_29.amc"), "skeleton": str(ROOT / "data/mocap/cmu/amc/35/35.asf"),
+           "label": "walk", "start": 5}
+    cfg = {"name": "t", "output": str(tmp_path / "run"), "data": {"fps": 30, "test": [amc]},
+           "studio": {"rig": "quad", "fps": 30, "cameras": ["BW2"], "image_size": [64, 48], "background_frames": 2,
+                      "conditions": "humaneva",
+                      "degrade": {"distractor": str(ROOT / "data/mocap/cmu/bvh/07_02.bvh"), "clothing_margin_mm": 30.0,
+                                  "body_scale_pct": 5.0}}}
+    path = tmp_path / "c.yaml"
+    path.write_text(yaml.safe_dump(cfg))
+    assert main(["render", str(path), "--frames", "2"]) == 0
+    take = read_take(tmp_path / "run" / "take", need_truth=True)
+    rec = take.info["conditions"]
+    assert rec["preset"] == "humaneva" and rec["distractor"].endswith("07_02.bvh") and rec["clothing_margin_mm"] == 30.0
+    assert rec["body_scale_pct"] == 5.0 and take.read_video("BW2").shape == (2, 48, 64)
+    # a bad preset or a distractor in the actor's way: one line, exit 2
+    cfg["studio"]["degrade"]["distractor_offset_mm"] = [0.0, 0.0]
+    path.write_text(yaml.safe_dump(cfg))
+    assert main(["render", str(path), "--frames", "2"]) == 2
+    assert "distractor_offset_mm" in capsys.readouterr().err
+    cfg["studio"]["conditions"] = "lab"
+    path.write_text(yaml.safe_dump(cfg))
+    assert main(["render", str(path), "--frames", "2"]) == 2
+    err = capsys.readouterr().err
+    assert "studio.conditions" in err and "Traceback" not in err
