@@ -1,4 +1,4 @@
-# The quickstart job on HumanEva-like capture conditions (studio.conditions: humaneva; docs/RESULTS.md §6):
+# The quickstart job on HumanEva-like capture conditions (studio.conditions: humaneva; docs/RESULTS.md §7):
 # grey 640x480 at 60 Hz, noise, flicker, a lighting change between plates and take, motion blur,
 # MJPG at quality 75 and a lab's calibration error. Same training, take, tracker; 3 runs.
 name: quickstart_humaneva

@@ -1,4 +1,4 @@
-# Robustness study (docs/RESULTS.md §6): the quickstart's prior and walk 07_01 (first 102 frames), clean
+# Robustness study (docs/RESULTS.md §7): the quickstart's prior and walk 07_01 (first 102 frames), clean
 # capture; tools/robustness.py runs it again with one studio.degrade field at each level, e.g.
 #   python tools/robustness.py configs/robustness_walk.yaml calib_rotation_deg 0.5 1.5
 # (level 0 is this config itself, in runs/robustness_walk/clean/) and plots the curves.

@@ -55,7 +55,7 @@ body_scale_pct          %      the tracker's body (truth.h5) is scaled by 1 + th
 ======================  =====  ===============================================================
 
 The ``humaneva`` preset, value by value (an approximation of HumanEva-I's grey cameras, our
-choice of magnitudes, see docs/RESULTS.md §6): grey cameras, 640×480 (the rig's own) at
+choice of magnitudes, see docs/RESULTS.md §7): grey cameras, 640×480 (the rig's own) at
 studio.fps (60 Hz in every shipped config); noise σ 4 grey levels; flicker 1 % per frame;
 the take 4 % darker than the plates; shutter 0.5 frame (8.3 ms at 60 Hz, 3 sub-frames); MJPG at
 JPEG quality 75; calibration error 0.1° rotation, 5 mm centre, 0.3 % focal length per camera.
