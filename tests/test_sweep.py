@@ -249,9 +249,10 @@ def test_ctrl_c_stops_the_workers_keeps_whole_files_and_rerun_does_the_rest(fake
     proc = subprocess.Popen([sys.executable, "-c", code], stderr=subprocess.PIPE, text=True,
                             preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
     try:
-        deadline = time.monotonic() + 60
+        deadline = time.monotonic() + 600          # generous: worker start-up is slow on a loaded machine
         while not (out / "jobs").is_dir() or not any((out / "jobs").glob("*.h5")):
-            assert proc.poll() is None and time.monotonic() < deadline, "the sweep ended before any job"
+            assert proc.poll() is None, "the sweep ended before any job"
+            assert time.monotonic() < deadline, "no job finished within 10 minutes"
             time.sleep(0.05)
         proc.send_signal(signal.SIGINT)
         err = proc.communicate(timeout=60)[1]

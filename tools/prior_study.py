@@ -11,6 +11,10 @@ one Markdown row:
 * for a mixture prior, the posterior switch: the first frame of each later segment at which the mean
   (over runs) component posterior of that segment's label exceeds 0.5, as a lag in seconds from the
   segment's start (labelled priors only; "never" if it does not);
+* for a labelled mixture, the **free-energy margin** at the truth: over each segment whose label is a
+  component, the mean of min_{j≠k} F_j(x_t | h_t) − F_k(x_t | h_t) (k the segment's component; > 0: the
+  right component has the lower free energy), at the true x_t and at x_{t−1} (where the Gibbs chain
+  of a prediction starts), in nats;
 * the **one-step prediction error from the true history**: for every ``--every``-th frame t of the
   take, ``--samples`` draws x_{t+1} ~ p(x | true x_t, …, x_{t−N+1}) with the method's own G, τ and
   prediction options (exactly the tracker's prior, without the Baseline fallback), decoded to the
@@ -36,6 +40,7 @@ from fasttrack.experiment.plan import methods_of
 from fasttrack.experiment.runner import make_dynamics
 from fasttrack.experiment.takes import load_take, take_dir
 from fasttrack.io import write_text
+from fasttrack.motion.representation import step_from_invariant, step_to_invariant
 
 
 def lost_frame(err, mm: float, n: int):
@@ -72,13 +77,37 @@ def one_step(dyn, poses, body, samples: int, every: int, seed: int = 0):
     h = dyn.history(model, poses[rows], past)
     hS = np.repeat(h, samples, axis=0)
     z, _ = model.predict(hS, dyn.G, dyn.tau, np.random.default_rng(seed))
-    from fasttrack.motion.representation import step_from_invariant
     pred = step_from_invariant(model.normalizer.decode(z), np.repeat(poses[rows], samples, axis=0))
     mk = pose_markers(pred, body).reshape(len(rows), samples, -1, 3)
     truth = pose_markers(poses[rows + 1], body)
     err = np.linalg.norm(mk - truth[:, None], axis=-1).mean()
     spread = np.linalg.norm(mk - mk.mean(axis=1, keepdims=True), axis=-1).mean()
     return float(err), float(spread)
+
+
+def free_energy_margins(dyn, poses, labels, segments):
+    """'label +m_true / +m_start' per segment with a component label (module docstring), nats."""
+    model = dyn.model
+    N = int(model.order)
+    out = []
+    for label, a, b in segments:
+        if label not in labels:
+            continue
+        k = labels.index(label)
+        t = np.arange(max(a, N), min(b, len(poses) - 1))
+        if t.size == 0:
+            continue
+        past = np.stack([poses[t - j - 1] for j in range(N)], axis=1)
+        h = dyn.history(model, poses[t], past)                       # history ending at x_t
+        x_next = model.normalizer.encode(step_to_invariant(poses[t + 1], poses[t]))   # z of x_t → x_{t+1}
+        x_start = h[:, :model.dim]                                   # z of x_t: the chain's start
+        m = []
+        for x in (x_next, x_start):
+            F = model.free_energy(x, h)                              # (n, K)
+            other = np.delete(F, k, axis=1).min(axis=1)
+            m.append(float(np.mean(other - F[:, k])))
+        out.append(f"{label} {m[0]:+.0f}/{m[1]:+.0f}")
+    return ", ".join(out) or "–"
 
 
 def switch_lags(posterior_runs, labels, segments, fps: float):
@@ -115,7 +144,8 @@ def main(argv=None) -> int:
         segs = [(str(l), max(int(s) - f0, 0), min(int(e) - f0, len(frames))) for l, s, e in take.segments]
         wanted = [m for m in a.methods.split(",") if m] or None
         ev = cfg.evaluation
-        head = "| method | " + " | ".join(l for l, _, _ in segs) + " | all | lost | ESS | switch | one-step err / spread |"
+        head = ("| method | " + " | ".join(l for l, _, _ in segs) +
+                " | all | lost | ESS | switch | F margin true/start | one-step err / spread |")
         lines = [head, "|" + "---|" * (head.count("|") - 1)]
         for method in methods_of(cfg):
             if method.name not in results or (wanted and method.name not in wanted):
@@ -127,15 +157,17 @@ def main(argv=None) -> int:
             lost = [lost_frame(e, ev.lost_mm, ev.lost_frames) for e in E]
             nl = sum(x is not None for x in lost)
             ess = np.mean([r[1].mean() for r in runs])
-            switch, step = "–", "–"
+            switch, margin, step = "–", "–", "–"
             if method.dynamics == "model":
                 dyn = make_dynamics(cfg, method, method_models(cfg, method))
                 if dyn.model.components > 1 and runs[0][2] is not None:
                     switch = switch_lags([r[2] for r in runs], list(dyn.model.labels), segs, take.fps)
+                if dyn.model.components > 1 and dyn.model.settings.labelled:
+                    margin = free_energy_margins(dyn, poses, list(dyn.model.labels), segs)
                 e1, sp = one_step(dyn, poses, body, a.samples, a.every)
                 step = f"{e1:.1f} / {sp:.1f}"
             lost_s = f"{nl}/{len(runs)}" + (f" ({min(x for x in lost if x is not None)})" if nl else "")
-            lines.append(f"| {method.name} | " + " | ".join(parts) + f" | {lost_s} | {ess:.1f} | {switch} | {step} |")
+            lines.append(f"| {method.name} | " + " | ".join(parts) + f" | {lost_s} | {ess:.1f} | {switch} | {margin} | {step} |")
             print(lines[-1], flush=True)
         text = "\n".join(lines) + "\n"
         if a.out:
