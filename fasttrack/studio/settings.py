@@ -54,6 +54,9 @@ clothing_margin_mm      mm     every actor solid is this much wider than the ske
 body_scale_pct          %      the tracker's body (truth.h5) is scaled by 1 + this / 100 against the actor
 ======================  =====  ===============================================================
 
+A lower resolution or frame rate is ``studio.image_size`` (the intrinsics scale with it) and
+``studio.fps`` (the take is resampled to it; ``data.fps`` should match for the prior).
+
 The ``humaneva`` preset, value by value (an approximation of HumanEva-I's grey cameras, our
 choice of magnitudes, see docs/RESULTS.md §7): grey cameras, 640×480 (the rig's own) at
 studio.fps (60 Hz in every shipped config); noise σ 4 grey levels; flicker 1 % per frame;
