@@ -1,6 +1,6 @@
 # imCRBM study, the realistic 30 Hz walk -> jog (docs/RESULTS.md, the imCRBM study): the take of
-# configs/transition_35_blend.yaml (phase-matched, 1 s blend, speed ramped) with the methods of the
-# screen (configs/study_screen_35.yaml: the same training data, so the same priors); 3 runs per row.
+# configs/transition_35_blend.yaml (phase-matched, 1 s blend, speed ramped) with the informative methods of
+# the screen (configs/study_screen_35.yaml: the same training data, so the same priors); 3 runs per row.
 # Regenerate: fasttrack sweep configs/study_blend_35.yaml --workers 2
 name: study_blend_35
 output: ../runs/study_blend_35
@@ -67,32 +67,10 @@ methods:
   - {name: baseline, dynamics: baseline}
   - {name: crbm, dynamics: model}
   - {name: crbm_taylor, dynamics: model, model: {recipe: taylor, epochs: 500}, gibbs_steps: 30}
-  # imCRBM-2L (labelled walk / jog), the paper's settings: the base of the screen
   - {name: l2, dynamics: model, model: {components: 2, labelled: true}}
-  # test temperature
-  - {name: l2_tau10, dynamics: model, model: {components: 2, labelled: true}, tau: 10.0}
   - {name: l2_tau100, dynamics: model, model: {components: 2, labelled: true}, tau: 100.0}
-  # Taylor's learning ingredients, one at a time
-  - {name: l2_noise, dynamics: model, model: {components: 2, labelled: true, history_noise: 1.0}}
-  - {name: l2_decay, dynamics: model, model: {components: 2, labelled: true, weight_decay: 2.0e-4}}
-  - {name: l2_warmup, dynamics: model, model: {components: 2, labelled: true, warmup_epochs: 5}}
-  - {name: l2_bias, dynamics: model, model: {components: 2, labelled: true, bias_init_scale: 0.01}}
-  - {name: l2_lr10, dynamics: model, model: {components: 2, labelled: true, lr: 1.0e-2, lr_A: 1.0e-4}}
-  # genmix's prediction, one option at a time
-  - {name: l2_g30, dynamics: model, model: {components: 2, labelled: true}, gibbs_steps: 30}
-  - {name: l2_final, dynamics: model, model: {components: 2, labelled: true, final_mean_field: true}}
-  - {name: l2_start, dynamics: model, model: {components: 2, labelled: true, start_noise: 0.01}}
-  # all of Taylor's recipe (learning and genmix, G = 30) at 500 epochs
   - {name: l2_taylor, dynamics: model, model: {components: 2, labelled: true, recipe: taylor, epochs: 500}, gibbs_steps: 30}
-  # beyond the paper: a tenth of the particles moved by the Baseline's diffusion
   - {name: l2_fallback, dynamics: model, model: {components: 2, labelled: true}, fallback: 0.1}
-  # beyond the paper: each component's statistics over its own share of the batch
-  - {name: l2_own, dynamics: model, model: {components: 2, labelled: true, component_norm: own}}
-  # imCRBM-10U, the paper's settings and the full recipe
-  - {name: u10, dynamics: model, model: {components: 10}}
-  - {name: u10_taylor, dynamics: model, model: {components: 10, recipe: taylor, epochs: 500}, gibbs_steps: 30}
-  # the same ingredients at tau_test = 100 (= tau_learn; the only test temperature at which the
-  # labelled mixture switches on this take, see docs/RESULTS.md)
   - {name: l2_noise_t100, dynamics: model, model: {components: 2, labelled: true, history_noise: 1.0}, tau: 100.0}
   - {name: l2_decay_t100, dynamics: model, model: {components: 2, labelled: true, weight_decay: 2.0e-4}, tau: 100.0}
   - {name: l2_warmup_t100, dynamics: model, model: {components: 2, labelled: true, warmup_epochs: 5}, tau: 100.0}
@@ -100,10 +78,5 @@ methods:
   - {name: l2_lr10_t100, dynamics: model, model: {components: 2, labelled: true, lr: 1.0e-2, lr_A: 1.0e-4}, tau: 100.0}
   - {name: l2_g30_t100, dynamics: model, model: {components: 2, labelled: true}, gibbs_steps: 30, tau: 100.0}
   - {name: l2_final_t100, dynamics: model, model: {components: 2, labelled: true, final_mean_field: true}, tau: 100.0}
-  - {name: l2_start_t100, dynamics: model, model: {components: 2, labelled: true, start_noise: 0.01}, tau: 100.0}
   - {name: l2_taylor_t100, dynamics: model, model: {components: 2, labelled: true, recipe: taylor, epochs: 500}, gibbs_steps: 30, tau: 100.0}
-  - {name: l2_fallback_t100, dynamics: model, model: {components: 2, labelled: true}, fallback: 0.1, tau: 100.0}
   - {name: l2_own_t100, dynamics: model, model: {components: 2, labelled: true, component_norm: own}, tau: 100.0}
-  # imCRBM-10U with the settings of docs/RESULTS.md section 5 (10x rates, tracked at tau = 100)
-  - {name: u10_s5, dynamics: model, model: {components: 10, lr: 1.0e-2, lr_A: 1.0e-4}, tau: 100.0}
-  - {name: u10_taylor_t100, dynamics: model, model: {components: 10, recipe: taylor, epochs: 500}, gibbs_steps: 30, tau: 100.0}

@@ -35,16 +35,11 @@ methods:
   - {name: baseline, dynamics: baseline}
   - {name: crbm, dynamics: model}
   - {name: crbm_taylor, dynamics: model, model: {recipe: taylor, epochs: 500}, gibbs_steps: 30}
-  # imCRBM-5L: one component per exercise of the training take
+  # imCRBM-5L: one component per exercise of the training take, at tau_test 1 and 100
   - {name: l5, dynamics: model, model: {components: 5, labelled: true}}
-  - {name: l5_tau10, dynamics: model, model: {components: 5, labelled: true}, tau: 10.0}
   - {name: l5_tau100, dynamics: model, model: {components: 5, labelled: true}, tau: 100.0}
-  - {name: l5_taylor, dynamics: model, model: {components: 5, labelled: true, recipe: taylor, epochs: 500}, gibbs_steps: 30}
-  - {name: l5_fallback, dynamics: model, model: {components: 5, labelled: true}, fallback: 0.1}
-  - {name: u10, dynamics: model, model: {components: 10}}
-  - {name: u10_s5, dynamics: model, model: {components: 10, lr: 1.0e-2, lr_A: 1.0e-4}, tau: 100.0}
-  - {name: u10_taylor, dynamics: model, model: {components: 10, recipe: taylor, epochs: 500}, gibbs_steps: 30}
   - {name: l5_taylor_t100, dynamics: model, model: {components: 5, labelled: true, recipe: taylor, epochs: 500}, gibbs_steps: 30, tau: 100.0}
+  - {name: l5_lr10_t100, dynamics: model, model: {components: 5, labelled: true, lr: 1.0e-2, lr_A: 1.0e-4}, tau: 100.0}
+  # imCRBM-10U: the settings of docs/RESULTS.md section 5 and Taylor's recipe at 500 epochs
+  - {name: u10_s5, dynamics: model, model: {components: 10, lr: 1.0e-2, lr_A: 1.0e-4}, tau: 100.0}
   - {name: u10_taylor_t100, dynamics: model, model: {components: 10, recipe: taylor, epochs: 500}, gibbs_steps: 30, tau: 100.0}
-  # Taylor's recipe at its 5000 epochs (the 10U set of the study at the paper's budget)
-  - {name: u10_taylor5000_t100, dynamics: model, model: {components: 10, recipe: taylor, epochs: 5000}, gibbs_steps: 30, tau: 100.0}

@@ -1,4 +1,6 @@
 """model.recipe: the paper's defaults pinned, Taylor's preset resolved, explicit keys and method overrides."""
+from pathlib import Path
+
 import numpy as np
 import pytest
 
@@ -77,3 +79,25 @@ def test_bias_init():
     assert not a.C.any() and not a.Dh.any()
     assert c.C.shape == (2, 5) and c.Dh.shape == (2, 4)
     assert 0.003 < c.C.std() < 0.03 and 0.003 < c.Dh.std() < 0.03
+
+
+def test_config_show_prints_every_model_methods_resolved_recipe(tmp_path, capsys):
+    import yaml
+    from fasttrack import cli
+    root = Path(__file__).resolve().parents[1]
+    cfg = tmp_path / "c.yaml"
+    cfg.write_text(yaml.safe_dump({
+        "name": "c", "output": str(tmp_path / "out"),
+        "data": {"fps": 30, "train": [{"file": str(root / "data/mocap/cmu/amc/35/30fps/35_01.amc"),
+                                       "skeleton": str(root / "data/mocap/cmu/amc/35/35.asf")}]},
+        "model": {"epochs": 500},
+        "methods": [{"name": "b", "dynamics": "baseline"},
+                    {"name": "t", "dynamics": "model", "model": {"recipe": "taylor"}, "tau": 100.0}]}))
+    assert cli.main(["config", "show", str(cfg)]) == 0
+    text = capsys.readouterr().out
+    shown = yaml.safe_load(text.split("resolved_models:", 1)[1].replace("\n  ", "\n"))
+    t = shown["t"]
+    assert "b" not in shown
+    for k, v in TAYLOR.items():
+        assert t[k] == (500 if k == "epochs" else v), k          # the config's own epochs win
+    assert t["tracking"] == {"gibbs_steps": 100, "tau": 100.0, "fallback": 0.0}

@@ -17,12 +17,20 @@ def add_arguments(p):
 
 
 def resolved_models(cfg) -> str:
-    """Every model method's ModelSettings after its overrides and its ``recipe`` (YAML text)."""
+    """Every model method's ModelSettings after its overrides and its ``recipe``, and how the tracker
+    samples it (G, τ_test, Baseline share: the method's values or the tracker's), as YAML text."""
     import yaml
     from ..config import to_dict
     from ..experiment.artefacts import model_settings
-    out = {m.name: to_dict(model_settings(cfg, m)) for m in cfg.methods
-           if m.dynamics == "model" and m.model_file is None}
+    out = {}
+    for m in cfg.methods:
+        if m.dynamics != "model" or m.model_file is not None:
+            continue
+        d = to_dict(model_settings(cfg, m))
+        d["tracking"] = {"gibbs_steps": m.gibbs_steps if m.gibbs_steps is not None else cfg.tracker.gibbs_steps,
+                         "tau": m.tau if m.tau is not None else cfg.tracker.tau,
+                         "fallback": m.fallback if m.fallback is not None else cfg.tracker.prior_fallback}
+        out[m.name] = d
     if not out:
         return ""
     return "# each model method's settings, resolved (recipe and overrides applied):\nresolved_models:\n" + \
