@@ -174,9 +174,11 @@ def _body_from_arrays(d) -> BodyShape:
 
 
 @functools.lru_cache(maxsize=128)
-def _load_take_memo(path: str, fps: float, skeleton: str | None, cache_dir: str | None, options=None) -> dict:
+def _load_take_memo(path: str, fps: float, skeleton: str | None, cache_dir: str | None, options=None,
+                    files: str = "") -> dict:
     """Retargeted take as read-only arrays, memoised per process (key: path, fps, skeleton, cache folder,
-    reading options: fasttrack.motion.intake.TakeOptions, None = the defaults)."""
+    reading options: fasttrack.motion.intake.TakeOptions, None = the defaults, and ``files``: the size
+    and modification time of the mocap and skeleton files, so a file replaced in place is read again)."""
     cache_file = None
     if cache_dir is not None:
         parts = [_file_stamp(path), repr(float(fps)), _file_stamp(skeleton), _code_stamp()]
@@ -228,8 +230,10 @@ def load_sequences(specs, fps: float, cache_dir=None, where: str = "data") -> li
             raise InputError(f"{skel}: {place}.skeleton: no such skeleton file (check the path)")
         from .intake import spec_options
         opts = spec_options(spec, place)
-        d = _load_take_memo(str(path.resolve()), float(fps), None if skel is None else str(skel.resolve()),
-                            None if cache_dir is None else str(Path(cache_dir).resolve()), opts)
+        skel_s = None if skel is None else str(skel.resolve())
+        d = _load_take_memo(str(path.resolve()), float(fps), skel_s,
+                            None if cache_dir is None else str(Path(cache_dir).resolve()), opts,
+                            _file_stamp(str(path.resolve())) + "/" + _file_stamp(skel_s))
         if opts is None or opts.invalid == "keep":     # a mostly invalid take: one line saying what to do
             from .limits import invalid_warning
             msg = invalid_warning(d["poses"], _body_from_arrays(d), f"{path} ({place})")

@@ -14,6 +14,7 @@ T-pose, ``i(f) = ⌊4f/12⌋``. Codes become names through ``label_names`` (defa
 from __future__ import annotations
 
 import functools
+import os
 from pathlib import Path
 
 import numpy as np
@@ -45,9 +46,15 @@ def read_label_file(path, where: str = "labels") -> np.ndarray:
     return np.array(codes, dtype=np.int64)
 
 
-@functools.lru_cache(maxsize=32)
 def source_timing(path: str, skeleton: str | None) -> tuple[float, int, int]:
-    """(source fps, leading T-pose frames n₀, source frames) of a mocap file."""
+    """(source fps, leading T-pose frames n₀, source frames) of a mocap file (memoised per process
+    while the file's size and modification time stay the same)."""
+    st = os.stat(path)
+    return _source_timing(path, skeleton, (st.st_size, st.st_mtime_ns))
+
+
+@functools.lru_cache(maxsize=32)
+def _source_timing(path: str, skeleton: str | None, _stamp) -> tuple[float, int, int]:
     from .skeleton import leading_tpose_frames, read_mocap
     clip = read_mocap(path, skeleton, drop_tpose=False)
     return clip.fps, int(leading_tpose_frames(clip)), clip.n_frames
