@@ -4,7 +4,13 @@ from __future__ import annotations
 from pathlib import Path
 
 
+def add_map_argument(p):
+    p.add_argument("--map", metavar="MAP", help="skeleton map (a YAML file, or a shipped name: cmu, game22) for "
+                                                 "every mocap entry of the config that names none (skeleton_map)")
+
+
 def add_override_arguments(p):
+    add_map_argument(p)
     p.add_argument("--output", help="run folder (overrides the config's output)")
     p.add_argument("--frames", type=int, help="track at most this many frames (tracker.frames)")
     p.add_argument("--runs", type=int, help="runs per method (evaluation.runs)")
@@ -27,4 +33,31 @@ def overrides_from(args) -> dict:
         o.setdefault("tracker", {})["init"] = v if v in ("truth", "search") else str(Path(v).resolve())
     if getattr(args, "runs", None) is not None:
         o.setdefault("evaluation", {})["runs"] = args.runs
+    if getattr(args, "map", None):
+        o["data"] = data_with_map(args.config, args.map)
     return o
+
+
+def data_with_map(config, skeleton_map: str) -> dict:
+    """The config's mocap lists (``data.train``, ``data.test``, the parts of ``data.join``) with
+    ``skeleton_map`` set on every entry that names none: an override that replaces those lists.
+    A map that is a file is given by its absolute path (it was named relative to the current
+    folder); any other value is a shipped map's name."""
+    from ..config import read_yaml
+    m = str(Path(skeleton_map).resolve()) if Path(skeleton_map).is_file() else str(skeleton_map)
+    data = read_yaml(Path(config)).get("data") or {}
+    if not isinstance(data, dict):
+        return {}
+
+    def mapped(entries):
+        if not isinstance(entries, list):
+            return entries
+        return [dict(e, skeleton_map=e.get("skeleton_map", m)) if isinstance(e, dict) else e for e in entries]
+
+    out = {}
+    for key in ("train", "test"):
+        if key in data:
+            out[key] = mapped(data[key])
+    if isinstance(data.get("join"), list):
+        out["join"] = [dict(j, parts=mapped(j.get("parts"))) if isinstance(j, dict) else j for j in data["join"]]
+    return out

@@ -10,12 +10,15 @@ from __future__ import annotations
 import sys
 import time
 
+from .common import add_map_argument, overrides_from
+
 HELP = "render the synthetic studio take (multi-view video, plates, calibration, ground truth) of a config"
 
 
 def add_arguments(p):
     p.add_argument("config", help="YAML config (its studio: section and first data.test sequence)")
     p.add_argument("--out", default=None, metavar="DIR", help="take folder (default: <output>/take)")
+    add_map_argument(p)
     p.add_argument("--frames", type=int, default=None, metavar="N", help="render at most N frames")
 
 
@@ -27,7 +30,7 @@ def main(args) -> int:
 
     if args.frames is not None and args.frames < 1:
         raise InputError(f"--frames: must be at least 1, got {args.frames}")
-    cfg = load_config(args.config)
+    cfg = load_config(args.config, overrides_from(args))
     set_threads(cfg.threads)
     t0 = time.perf_counter()
 

@@ -15,12 +15,15 @@ import dataclasses
 import sys
 from pathlib import Path
 
+from .common import add_map_argument, overrides_from
+
 HELP = "train the config's CRBM / imCRBM motion model on data.train (writes <output>/model.h5)"
 
 
 def add_arguments(p):
     p.add_argument("config", help="YAML config")
     p.add_argument("--resume", action="store_true", help="continue from <output>/checkpoint.h5")
+    add_map_argument(p)
     p.add_argument("--epochs", type=int, default=None, help="override model.epochs")
     p.add_argument("--out", default=None, help="model file (default <output>/model.h5)")
     p.add_argument("--quiet", action="store_true", help="no progress lines")
@@ -36,7 +39,7 @@ def main(args) -> int:
     from ..errors import InputError
     from ..models.train import train_from_data
 
-    cfg = load_config(args.config)
+    cfg = load_config(args.config, overrides_from(args))
     set_threads(cfg.threads)
     ms = cfg.model
     if args.epochs is not None:
