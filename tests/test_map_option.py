@@ -47,3 +47,16 @@ def test_data_with_map_leaves_other_keys_alone(tmp_path):
     assert set(d) == {"train", "test", "join"}
     assert d["train"][0]["skeleton_map"] == "game22" and d["join"][0]["name"] == "j"
     assert "fps" not in d                                          # merged into the config's data section
+
+
+def test_config_check_opens_the_skeleton_maps(tmp_path, capsys):
+    from fasttrack import cli
+    bad = tmp_path / "bad.yaml"
+    bad.write_text("name: broken\npoints:\n  pelvis: nosuchjoint\n")
+    cfg_path = write_config(tmp_path, bad)
+    assert cli.main(["config", "check", str(cfg_path)]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "bad.yaml" in err[0] and "Traceback" not in err[0]
+    (tmp_path / "c2.yaml").write_text(cfg_path.read_text().replace(str(bad), str(tmp_path / "none.yaml")))
+    assert cli.main(["config", "check", str(tmp_path / "c2.yaml")]) == 2
+    assert "no such skeleton map" in capsys.readouterr().err
