@@ -248,3 +248,18 @@ def test_predict_rejects_negative_start_noise():
     p, rng = random_model(1, 3, 4, 1)
     with pytest.raises(InputError, match="start noise"):
         predict_keys(p, rng.normal(size=(2, 3)), 2, 1.0, np.ones(2, np.uint64), "float64", -0.1)
+
+
+def test_genmix_options_do_not_depend_on_thread_count():
+    p, rng = random_model(3, 9, 12, 1, seed=31)
+    hist = rng.normal(size=(67, 9))
+    keys = rng.integers(0, 2 ** 64, size=67, dtype=np.uint64)
+    before = numba.get_num_threads()
+    try:
+        outs = []
+        for t in (1, TWO):
+            numba.set_num_threads(t)
+            outs.append(predict_keys(p, hist, 9, 1.0, keys, "float32", 0.05, True))
+    finally:
+        numba.set_num_threads(before)
+    assert np.array_equal(outs[0][0], outs[1][0]) and np.array_equal(outs[0][1], outs[1][1])
