@@ -35,22 +35,13 @@ import numpy as np
 from fasttrack.body.kinematics import pose_markers
 from fasttrack.config import load_config
 from fasttrack.errors import InputError
+from fasttrack.evaluation.metrics import lost_frame
 from fasttrack.experiment.artefacts import method_models
 from fasttrack.experiment.plan import methods_of
 from fasttrack.experiment.runner import make_dynamics
 from fasttrack.experiment.takes import load_take, take_dir
 from fasttrack.io import write_text
 from fasttrack.motion.representation import step_from_invariant, step_to_invariant
-
-
-def lost_frame(err, mm: float, n: int):
-    """First frame of the first n consecutive frames with error > mm, or None."""
-    run = 0
-    for t, bad in enumerate(np.asarray(err) > mm):
-        run = run + 1 if bad else 0
-        if run >= n:
-            return t - n + 1
-    return None
 
 
 def read_results(path: Path) -> dict:

@@ -39,13 +39,6 @@ UNITS = {"calib_rotation_deg": "calibration rotation error (deg per camera)",
 MEASURED_X = {"occluder_width_mm": ("occluded_share_all", "share of the actor hidden (all cameras, all frames)")}
 
 
-def lost_frame(err) -> int | None:
-    run = 0
-    for t, bad in enumerate(np.asarray(err) > LOST_MM):
-        run = run + 1 if bad else 0
-        if run >= LOST_FRAMES:
-            return t - LOST_FRAMES + 1
-    return None
 
 
 def summarise(folder: Path) -> dict:
@@ -58,7 +51,7 @@ def summarise(folder: Path) -> dict:
                 e = g["errors"][...]
                 m = out["methods"].setdefault(str(g.attrs["method"]), {"errors": [], "lost": []})
                 m["errors"].append(float(np.nanmean(e)))
-                m["lost"].append(lost_frame(e))
+                m["lost"].append(lost_frame(e, LOST_MM, LOST_FRAMES))
     info = json.loads((folder / "take" / "rig.json").read_text()).get("take", {})
     rec = info.get("conditions", {})
     out["take"] = {k: v for k, v in rec.items() if k not in ("true_cameras", "occluders")}

@@ -393,9 +393,9 @@ def job_stamp(cfg, job: Job) -> str:
     parts = [method, ms, cfg.data.train if ms is not None else None, tracker_stamp_part(cfg.tracker),
              cfg.likelihood, cfg.observe, take, cfg.seed, job.seed, job.cameras]
     if method.dynamics == "model" and method.model_file is not None:
-        mf = model_settings(cfg, method)
-        extra = {k: getattr(mf, k) for k in PREDICTION_ONLY if getattr(mf, k) != PREDICTION_ONLY[k]}
-        parts.append({"precision": mf.precision, **{k: v for k, v in extra.items() if k != "precision"}})
+        mf = model_settings(cfg, method)      # precision always; the other prediction options when set
+        parts.append({k: getattr(mf, k) for k in PREDICTION_ONLY
+                      if k == "precision" or getattr(mf, k) != PREDICTION_ONLY[k]})
     return stamp(*parts)
 
 

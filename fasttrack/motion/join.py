@@ -75,13 +75,7 @@ def blend_weights(blend: int) -> np.ndarray:
 
 def _append(a: Clip, b: Clip, blend: int) -> Clip:
     """Clip ``b`` moved to continue ``a`` and blended over ``blend`` frames (module docstring)."""
-    if b.skeleton.names != a.skeleton.names:
-        raise InputError(f"{b.source}: cannot join to {a.source}: the skeletons have different joints; "
-                         f"join takes of the same skeleton family (e.g. two CMU BVH or two AMC of one ASF)")
-    if abs(a.fps - b.fps) > 1e-9:
-        raise InputError(f"{b.source}: cannot join at {b.fps:g} fps to {a.source} at {a.fps:g} fps; resample first")
-    if a.n_frames < 2 or b.n_frames < 2:
-        raise InputError(f"{a.source if a.n_frames < 2 else b.source}: a joined part needs at least 2 frames")
+    _check_pair(a, b, 2, "a joined part")
     nb = b.n_frames
     L = min(int(blend), nb)
     dpsi = heading(a.rotations[-1, 0]) - heading(b.rotations[0, 0])
@@ -192,14 +186,16 @@ class PhaseJoinInfo:
     phase_error: float
 
 
-def _check_pair(a: Clip, b: Clip):
+def _check_pair(a: Clip, b: Clip, min_frames: int = 3, what: str = "a phase-joined part"):
+    """Two clips that can be joined: the same joints, the same rate, ``min_frames`` frames each."""
     if b.skeleton.names != a.skeleton.names:
         raise InputError(f"{b.source}: cannot join to {a.source}: the skeletons have different joints; "
                          f"join takes of the same skeleton family (e.g. two CMU BVH or two AMC of one ASF)")
     if abs(a.fps - b.fps) > 1e-9:
         raise InputError(f"{b.source}: cannot join at {b.fps:g} fps to {a.source} at {a.fps:g} fps; resample first")
-    if a.n_frames < 3 or b.n_frames < 3:
-        raise InputError(f"{a.source if a.n_frames < 3 else b.source}: a phase-joined part needs at least 3 frames")
+    if a.n_frames < min_frames or b.n_frames < min_frames:
+        short = a.source if a.n_frames < min_frames else b.source
+        raise InputError(f"{short}: {what} needs at least {min_frames} frames")
 
 
 def phase_append(a: Clip, b: Clip, blend_seconds: float, feet=None, gait_a=None, min_start: int = 1):
