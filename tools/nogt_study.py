@@ -6,7 +6,10 @@ TRUTH_RUN is the output folder of a studio run (its ``take/truth.h5`` is the tru
 copy of that take without ``truth.h5`` (``data.take``), from ``tracker.init: search``. Prints the
 15-marker error of the start (frames 0, 1) and, unless ``--start-only``, runs the config and prints
 per job the mean error of the tracked frames, the error at the first and last frame and the lost
-frames the job reports (``lost``), all against the truth of TRUTH_RUN.
+frames the job reports (``lost``), all against the truth of TRUTH_RUN. The body is the jobs' own
+(fasttrack.experiment.body: estimated from the video where the take has no truth and no height is
+given); with an estimated body it also prints the estimate against the truth's body: its stature
+and the error of the true poses on it (the floor of the start's error).
 """
 from __future__ import annotations
 
@@ -20,18 +23,23 @@ from fasttrack.body.kinematics import pose_markers
 from fasttrack.config import load_config
 from fasttrack.experiment import artefacts
 from fasttrack.experiment.runner import initial_poses, run_all
-from fasttrack.experiment.takes import load_take, take_body, take_dir
+from fasttrack.body.model import stature
+from fasttrack.experiment.body import job_body
+from fasttrack.experiment.takes import load_take, take_dir
 from fasttrack.vision.observe import StoredObservations
 
 
 def main(argv):
     truth_run, config = Path(argv[0]), Path(argv[1])
-    with h5py.File(truth_run / "take" / "truth.h5", "r") as f:
-        markers = f["markers"][()]
+    truth = load_take(truth_run / "take")
+    markers = truth.markers
     cfg = load_config(config)
     artefacts.prepare(cfg)
     take = load_take(take_dir(cfg))
-    body = take_body(cfg, take)
+    body, fitted = job_body(cfg, take)
+    floor = np.linalg.norm(pose_markers(truth.poses[:2], body) - markers[:2], axis=-1).mean()
+    print(f"body: stature {stature(body):.0f} mm (truth {stature(truth.body):.0f} mm), "
+          f"{'estimated' if fitted else 'given'}; the true poses of frames 0-1 on it: {floor:.1f} mm")
     obs = StoredObservations(artefacts.observations_path(cfg), take.cameras, take.names)
     poses, text, start = initial_poses(cfg, obs, None, body)
     obs.close()

@@ -265,6 +265,51 @@ def body_from_lengths(height: float = 1750.0, **lengths: float) -> BodyShape:
                      seg_length=length, radii=radii, height=H)
 
 
+#: the length groups of :data:`LENGTH_TABLE` that each proportion of :func:`proportioned_body` scales
+#: (the stature scales every length and every width)
+PROPORTION_GROUPS = {
+    "leg": ("hip_drop", "thigh", "shin"),
+    "trunk": ("pelvis", "torso"),
+    "arm": ("upper_arm", "lower_arm", "hand"),
+}
+
+
+def proportioned_body(height: float = 1750.0, leg: float = 1.0, trunk: float = 1.0, arm: float = 1.0,
+                      **lengths: float) -> BodyShape:
+    """:func:`body_from_lengths` with the table lengths of each group of :data:`PROPORTION_GROUPS`
+    multiplied by its factor (``leg=1.1``: hip drop, thigh and shin 10 % longer than the table's for
+    stature ``height``); lengths given explicitly (mm) are kept as given."""
+    factors = {"leg": float(leg), "trunk": float(trunk), "arm": float(arm)}
+    scaled = {}
+    for group, keys in PROPORTION_GROUPS.items():
+        for k in keys:
+            scaled[k] = LENGTH_TABLE[k] * float(height) * factors[group]
+    scaled.update(lengths)
+    return body_from_lengths(height, **scaled)
+
+
+def body_lengths(body: "BodyShape") -> dict:
+    """The :data:`LENGTH_TABLE` lengths (mm) of a body built by :func:`body_from_lengths` (the left side;
+    ``clavicle`` and ``hip_width`` are the lateral offsets), so that
+    ``body_from_lengths(body.height, **body_lengths(body))`` rebuilds it."""
+    F = FRAME_INDEX
+    o = body.offsets
+    seg = {n: float(body.seg_length[i]) for i, n in enumerate(SEGMENTS)}
+    return {"pelvis": float(o[F["torso"], 2]), "torso": float(o[F["head"], 2]), "head": seg["head"],
+            "clavicle": float(o[F["l_upper_arm"], 1]), "clavicle_drop": float(-o[F["l_upper_arm"], 2]),
+            "upper_arm": float(-o[F["l_lower_arm"], 2]), "lower_arm": float(-o[F["l_hand"], 2]),
+            "hand": seg["l_hand"], "hip_width": float(o[F["l_thigh"], 1]), "hip_drop": float(-o[F["l_thigh"], 2]),
+            "thigh": float(-o[F["l_shin"], 2]), "shin": float(-o[F["l_foot"], 2]), "foot": seg["l_foot"],
+            "ankle_height": LENGTH_TABLE["ankle_height"] * float(body.height)}
+
+
+def stature(body: "BodyShape") -> float:
+    """Top of the head (mm) of the rest pose standing on the floor (:func:`standing_height` + trunk + head)."""
+    F = FRAME_INDEX
+    head = float(body.seg_length[SEGMENTS.index("head")])
+    return standing_height(body) + float(body.offsets[F["torso"], 2] + body.offsets[F["head"], 2]) + head
+
+
 def standing_height(body: "BodyShape") -> float:
     """Pelvis height (mm) at which the rest pose's ankles stand ``ankle_height`` above the floor."""
     F = FRAME_INDEX

@@ -80,8 +80,8 @@ def lost_lines(rows: Sequence[LostRow], frames: int, coverage: float, overlap: f
 
 def start_lines(start: dict, picture: str | None = None) -> list[str]:
     """The "Start" section of ``init: search``: heading, height, the search's score, and its picture."""
-    if not start:
-        return []
+    if not start or "heading" not in start:
+        return body_lines(start)
     rows = [["Frame", str(int(start.get("frame", 0)))],
             ["Heading", f"{np.degrees(float(start['heading'])) % 360:.0f}° (chosen by {start['decided_by']})"],
             ["Body height", f"{float(start['height']):.0f} mm"],
@@ -91,7 +91,24 @@ def start_lines(start: dict, picture: str | None = None) -> list[str]:
     out = ["## Start (automatic search)", ""] + _table(["", "Chosen"], rows) + [""]
     if picture:
         out += [f"![The start over each camera]({picture})", ""]
-    return out
+    return out + body_lines(start)
+
+
+def body_lines(start: dict) -> list[str]:
+    """The estimated body (``start_body_*`` of a job: fasttrack.experiment.body), or [] when it was not estimated."""
+    if not start.get("body_estimated"):
+        return []
+    p = {k[len("body_param_"):]: float(v) for k, v in start.items() if k.startswith("body_param_")}
+    L = {k[len("body_length_"):]: float(v) for k, v in start.items() if k.startswith("body_length_")}
+    frames = ", ".join(str(int(t)) for t in np.atleast_1d(start.get("body_frames", [])))
+    rows = [["Stature (top of the head, standing)", f"{float(start['body_stature']):.0f} mm"],
+            ["Parameters", ", ".join(f"{k} {v:.3g}" for k, v in p.items())],
+            ["Lengths (mm)", ", ".join(f"{k} {v:.0f}" for k, v in L.items())],
+            ["Log-likelihood per frame (first body)",
+             f"{float(start['body_score']):.2f} ({float(start['body_first_score']):.2f})"],
+            ["Frames fitted", frames]]
+    return (["### Body (estimated from the video: tracker.body.estimate)", ""] + _table(["", "Estimate"], rows)
+            + [""])
 
 
 class TrackSummary(NamedTuple):

@@ -43,7 +43,8 @@ from .artefacts import (PREDICTION_ONLY, job_inputs, job_is_current, job_stamp, 
                         model_settings, observations_path)
 from .collect import JOB_FORMAT, LOW_ESS_FRACTION, collect
 from .plan import Job, job_path, method_by_name, plan_jobs
-from .takes import has_truth, load_take, take_body, take_dir
+from .body import job_body
+from .takes import has_truth, load_take, take_dir
 
 #: the second seed word of the generator of ``init: search`` (independent of every job's stream)
 SEARCH_STREAM = 0x5EA4C4
@@ -280,7 +281,7 @@ def run_job(cfg, job: Job, threads: int = 0, progress=log) -> Path:
     set_threads(threads or cfg.tracker.threads or cfg.threads)
     method = method_by_name(cfg, job.method)
     take = load_take(take_dir(cfg))
-    body = take_body(cfg, take)
+    body, fitted = job_body(cfg, take, progress)
     models = method_models(cfg, method)
     obs = StoredObservations(observations_path(cfg), take.cameras, job.cameras)
     try:
@@ -296,6 +297,7 @@ def run_job(cfg, job: Job, threads: int = 0, progress=log) -> Path:
         merr = marker_errors(est_markers, take.markers[result["frames"]])
     init_text = result.pop("init")
     start = result.pop("start")
+    start.update({f"body_{k}": v for k, v in fitted.items()})
     stopped = bool(result.pop("stopped"))
     warning = health_warning(result, cfg.tracker.particles, stopped)
     with atomic_path(out) as tmp, h5py.File(tmp, "w") as f:

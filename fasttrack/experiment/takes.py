@@ -2,14 +2,14 @@
 
 A take folder (layout and reader: :mod:`fasttrack.take`) holds ``rig.json``, ``video/<cam>.avi``,
 ``background/<cam>.avi``, ``calibration/`` and, for a studio render, ``truth.h5``. A folder
-without ``truth.h5`` (a user's own video) is tracked from a file or ``search`` start with a body of
-``tracker.body_height`` mm, and its errors are skipped.
+without ``truth.h5`` (a user's own video) is tracked from a file or ``search`` start with the body of
+``tracker.body`` (a height, lengths, or estimated from the video: fasttrack.experiment.body), and
+its errors are skipped.
 """
 from __future__ import annotations
 
 from pathlib import Path
 
-from ..body.model import body_from_lengths
 from ..take import Take, read_take
 
 
@@ -31,10 +31,10 @@ def has_truth(take) -> bool:
 
 
 def take_body(cfg, take):
-    """The tracked body: the take's own (studio takes), else one of ``tracker.body_height`` mm."""
-    if getattr(take, "body", None) is not None:
-        return take.body
-    return body_from_lengths(float(cfg.tracker.body_height))
+    """The tracked body (fasttrack.experiment.body.reported_body): the one ``tracker.body`` gives, else
+    the take's own (studio takes), else the estimate kept by the jobs or one of ``tracker.body_height`` mm."""
+    from .body import reported_body
+    return reported_body(cfg, take)
 
 
 def rig_camera_names(cfg) -> tuple[str, ...]:

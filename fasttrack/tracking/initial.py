@@ -240,6 +240,7 @@ class SearchResult:
     travel: np.ndarray            # (2,) ground-plane velocity of the foreground, mm per frame
     point: np.ndarray             # (3,) the triangulated foreground point of the first frame
     start: int = 0                # the video frame of poses[0]
+    estimates: np.ndarray | None = None   # (F, 40) step 6's estimates of the window's frames (None: one frame)
 
     def describe(self) -> str:
         """One line: heading in degrees, what decided it, the score and the travel speed."""
@@ -418,7 +419,7 @@ def search_start(observations, body, bind, search, particles: int, rng, diffusio
     est = refine_over_frames(res.poses[0], observations, lambda o: with_joint_prior(bind(o), sigma), window,
                              diffusion_std, search.layers, particles, rng, survival, shrink)
     vel = res.travel if decisive_travel(res.travel, F, search.travel) else None
-    return dataclasses.replace(res, poses=smooth_start(est, velocity=vel), start=int(start))
+    return dataclasses.replace(res, poses=smooth_start(est, velocity=vel), start=int(start), estimates=est)
 
 
 def search_initial_pose(obs, body, loglik, search, particles: int, rng, survival: float = 0.5,

@@ -39,6 +39,7 @@ from typing import ClassVar, Literal, Optional, Union
 
 import numpy as np
 
+from ..body.settings import BodySettings
 from ..config import bounded
 
 FILTERS = ("sir", "annealed")
@@ -159,8 +160,11 @@ class TrackerSettings:
     init: Union[Literal["truth", "search"], Path] = "truth"
     #: the automatic start of ``init: search``
     search: SearchSettings = field(default_factory=SearchSettings)
-    #: body height (mm) of a take without ground truth (a studio take carries its own body)
-    body_height: float = bounded(1750.0, gt=0)
+    #: body height (mm) of a take without ground truth (a studio take carries its own body); not
+    #: given (null): estimated from the video (``body.estimate: auto``), else 1750 mm
+    body_height: Optional[float] = bounded(None, gt=0)
+    #: the body from a height and limb lengths, or estimated from the video (fasttrack.body.settings)
+    body: Optional[BodySettings] = None
     #: stop a job after this many consecutive frames where every weight was zero (the person is
     #: lost; fasttrack.experiment.runner); 0: never stop
     stop_lost: int = bounded(0, ge=0)
@@ -169,13 +173,15 @@ class TrackerSettings:
 
     #: later additions, left out of artefact stamps at their defaults (fasttrack.experiment.artefacts)
     STAMP_OMIT_AT_DEFAULT: ClassVar[tuple[str, ...]] = ("init", "body_height", "prior_fallback", "stop_lost",
-                                                          "lost")
+                                                          "lost", "body")
 
     def __post_init__(self):
         for key in ("methods", "cameras"):
             names = getattr(self, key)
             if len(set(names)) != len(names):
                 raise ValueError(f"{key} lists a name twice: {list(names)}; list each once")
+        if self.body is not None and self.body.height is not None and self.body_height is not None:
+            raise ValueError("body_height and body.height are both given; give the height once (body.height)")
 
 
 @dataclass(frozen=True)
