@@ -51,13 +51,17 @@ def _load(name):
         raise
 
 
-def build_parser() -> argparse.ArgumentParser:
+def build_parser(only: str | None = None) -> argparse.ArgumentParser:
+    """The parser of every command, or of ``only`` that one (its module alone is imported: the
+    others' imports would delay the command's start)."""
     parser = argparse.ArgumentParser(
         prog="fasttrack",
         description="3D human pose tracking with CRBM / imCRBM motion priors (Taylor et al., CVPR 2010).")
     parser.add_argument("--version", action="version", version=f"fasttrack {__version__}")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
     for name in COMMANDS:
+        if only is not None and name != only:
+            continue
         mod = _load(name)
         if mod is None:
             continue
@@ -100,7 +104,8 @@ def preflight(args) -> None:
 
 def main(argv=None) -> int:
     try:
-        parser = build_parser()
+        words = sys.argv[1:] if argv is None else list(argv)
+        parser = build_parser(words[0] if words and words[0] in COMMANDS else None)
         args = parser.parse_args(argv)
         if not getattr(args, "_main", None):
             parser.print_help()

@@ -12,13 +12,22 @@ Every file is written through fasttrack.io.atomic_path.
 from __future__ import annotations
 
 from pathlib import Path
-from typing import Mapping, Sequence
+from typing import TYPE_CHECKING, Mapping, Sequence
 
 import numpy as np
-from matplotlib.figure import Figure
 
 from ..io import atomic_path
 from .metrics import MethodErrors
+
+if TYPE_CHECKING:
+    from matplotlib.figure import Figure
+
+
+def _new_figure(**kw) -> "Figure":
+    """A matplotlib Figure (imported on first use: matplotlib takes ~0.7 s to import, which every
+    command that imports this module would otherwise pay before its first frame)."""
+    from matplotlib.figure import Figure
+    return Figure(**kw)
 
 DPI = 100
 BAND_ALPHA = 0.25
@@ -54,7 +63,7 @@ def _frame_panel(ax, methods: Sequence[MethodErrors], segments=(), frame_offset:
 def plot_frame_errors(path, methods: Sequence[MethodErrors], segments=(), title: str | None = None,
                       frame_offset: int = 0) -> Path:
     """Frame error per method: mean over runs, ±1 std band; ``segments`` (label, start, stop) marked."""
-    fig = Figure(figsize=(9, 4))
+    fig = _new_figure(figsize=(9, 4))
     ax = fig.add_subplot()
     _frame_panel(ax, methods, segments, frame_offset)
     if title:
@@ -76,7 +85,7 @@ def plot_component_posterior(path, posterior, labels: Sequence[str] | None = Non
     if len(labels) != K:
         raise ValueError(f"{len(labels)} labels for {K} components")
     t = frame_offset + np.arange(T)
-    fig = Figure(figsize=(9, 2.2 + 0.12 * K if kind == "heat" else 3))
+    fig = _new_figure(figsize=(9, 2.2 + 0.12 * K if kind == "heat" else 3))
     ax = fig.add_subplot()
     if kind == "area":
         ax.stackplot(t, pi.T, labels=labels)
@@ -104,7 +113,7 @@ def plot_per_camera(path, per_camera: Mapping[str, Sequence[MethodErrors]], titl
     if not per_camera:
         raise ValueError("plot_per_camera needs at least one camera")
     n = len(per_camera)
-    fig = Figure(figsize=(9, 2.6 * n))
+    fig = _new_figure(figsize=(9, 2.6 * n))
     axes = [fig.add_subplot(n, 1, i + 1) for i in range(n)]
     for ax, (cam, methods) in zip(axes, per_camera.items()):
         _frame_panel(ax, methods, (), frame_offset)
