@@ -7,7 +7,7 @@ allocate; call the kernels directly only when you manage the arrays yourself.
 """
 from .body.kinematics import cones_kernel, fk_kernel, pose_cones_validity_kernel, validity_kernel
 from .models.predict import _predict_kernel as predict_kernel
-from .models.train import _cd_fused as cd_kernel
+from .models.cd import _cd_fused as cd_kernel
 from .tracking.scoring import pose_likelihood_kernel
 from .vision.likelihood import likelihood_kernel
 from .vision.outline import outline_kernel

@@ -12,7 +12,8 @@ import pytest
 
 from fasttrack.errors import InputError
 from fasttrack.studio import render as rd
-from fasttrack.studio.actor import at_time, build_actor, capsules, concat, demo_walk, inflated, translated
+from fasttrack.studio.actor import build_actor, demo_walk
+from fasttrack.studio.solids import at_time, capsules, concat, inflated, translated
 from fasttrack.studio.conditions import (PRESETS, Conditions, given_cameras, jpeg_round_trip, mp4v_round_trip,
                                          psnr, resolve, scaled_body)
 from fasttrack.studio.rig import preset

@@ -12,8 +12,8 @@ from fasttrack.body.model import DOF_INDEX, N_DOF, ROOT_XY, ROOT_YAW, ROOT_Z, bo
 from fasttrack.config import from_dict
 from fasttrack.errors import InputError
 from fasttrack.motion import datasets as ds
-from fasttrack.motion.datasets import (Sequence, build_training_set, join, load_sequences, split_by_name,
-                                       split_random, training_set, window_labels, windows)
+from fasttrack.motion.datasets import Sequence, join, load_sequences, split_by_name, split_random
+from fasttrack.motion.windows import build_training_set, training_set, window_labels, windows
 from fasttrack.motion.representation import ABSOLUTE_DOF, Normalizer, to_invariant
 from fasttrack.motion.settings import DataSettings, SequenceSpec
 

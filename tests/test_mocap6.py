@@ -75,7 +75,7 @@ def test_sequence_segments_follow_the_label_file():
     assert list(seq.frame_labels) == want
     assert [s[0] for s in seq.segments] == ["twist", "jog", "armcircle"]
     # training windows take the label of their target frame
-    from fasttrack.motion.datasets import build_training_set
+    from fasttrack.motion.windows import build_training_set
     X, H, lab, names, _ = build_training_set([seq], order=1)
     assert names == ("twist", "jog", "armcircle")
     np.testing.assert_array_equal(np.array(names)[lab], np.array(want)[2:])

@@ -111,7 +111,7 @@ def _synthetic_poses(T, rng):
 
 
 def _fake_training_data(cfg, settings):
-    from fasttrack.motion.datasets import windows
+    from fasttrack.motion.windows import windows
     rng = np.random.default_rng(0)
     inv = [to_invariant(_synthetic_poses(80, rng)) for _ in range(2)]
     norm = Normalizer.fit(inv)

@@ -7,7 +7,7 @@ import pytest
 
 from fasttrack.config import from_dict
 from fasttrack.errors import InputError, RunError
-from fasttrack.models import kernels as kn, naive, train as tr
+from fasttrack.models import cd, kernels as kn, naive, train as tr
 from fasttrack.models.params import NAMES, init_params
 from fasttrack.models.settings import ModelSettings
 
@@ -40,10 +40,10 @@ def test_cd_statistics_match_reference(K, D, H, N, labelled, kernel):
         labels[:] = rng.integers(0, K, size=B)
     elif labelled:
         labels[::2] = rng.integers(0, K, size=labels[::2].size)
-    keys = tr.draw_keys(rng, B)
+    keys = cd.draw_keys(rng, B)
     uq, uh = kn.step_uniforms(keys, M + 1, H)
     kpos, ppos, xneg, kneg, pneg = naive.cd_statistics(p, X, Hh, labels, uq, uh, M, tau)
-    st = tr.cd_statistics(p, X, Hh, labels, keys, M, tau, kernel)
+    st = cd.cd_statistics(p, X, Hh, labels, keys, M, tau, kernel)
     assert np.array_equal(st.kpos, kpos) and np.array_equal(st.kneg, kneg)
     if labelled:
         assert np.array_equal(st.kpos[labels >= 0], labels[labels >= 0])
@@ -59,9 +59,9 @@ def test_gradients_match_reference(gradient):
     p, rng = random_model(3, 3, 5, 2)
     B = 40
     X, Hh = rng.normal(size=(B, 3)), rng.normal(size=(B, 6))
-    keys = tr.draw_keys(rng, B)
-    st = tr.cd_statistics(p, X, Hh, np.full(B, -1), keys, 3, 2.0)
-    g = tr.gradients(p, X, Hh, st, gradient)
+    keys = cd.draw_keys(rng, B)
+    st = cd.cd_statistics(p, X, Hh, np.full(B, -1), keys, 3, 2.0)
+    g = cd.gradients(p, X, Hh, st, gradient)
     want = naive.gradients(p, X, Hh, st.kpos, st.ppos, st.xneg, st.kneg, st.pneg, gradient)
     assert_params_close(g, want, rtol=1e-12, atol=1e-12)
 
@@ -70,8 +70,8 @@ def test_exact_and_code_gradients_agree_only_for_one_component():
     for K, same in ((1, True), (2, False)):
         p, rng = random_model(K, 3, 4, 1, seed=7)
         X, Hh = rng.normal(size=(60, 3)), rng.normal(size=(60, 3))
-        st = tr.cd_statistics(p, X, Hh, np.full(60, -1), tr.draw_keys(rng, 60), 2, 1.0)
-        ge, gc = tr.gradients(p, X, Hh, st, "exact"), tr.gradients(p, X, Hh, st, "code")
+        st = cd.cd_statistics(p, X, Hh, np.full(60, -1), cd.draw_keys(rng, 60), 2, 1.0)
+        ge, gc = cd.gradients(p, X, Hh, st, "exact"), cd.gradients(p, X, Hh, st, "code")
         assert np.allclose(ge.C, gc.C, atol=1e-12) == same
         assert np.allclose(ge.A, gc.A, atol=1e-12) == same
         np.testing.assert_allclose(ge.W, gc.W)      # W, B, Dh do not depend on the choice
@@ -86,7 +86,7 @@ def test_update_rule_matches_reference():
     for n in NAMES:
         getattr(g, n)[...] = rng.normal(size=getattr(g, n).shape)
     p2, v2 = p.copy(), v.copy()
-    tr.apply_update(p, v, g, 50, 1e-2, 1e-4, 0.9, 2e-4)
+    cd.apply_update(p, v, g, 50, 1e-2, 1e-4, 0.9, 2e-4)
     naive.momentum_update(p2, v2, g, 50, 1e-2, 1e-4, 0.9, 2e-4)
     assert_params_close(p, p2, rtol=1e-14, atol=1e-15)
     assert_params_close(v, v2, rtol=1e-14, atol=1e-15)
@@ -257,9 +257,9 @@ def test_train_step_matches_reference_pipeline(gradient):
     s = ModelSettings(components=2, hidden=5, order=2, cd_steps=3, tau=5.0, lr=0.05, lr_A=0.01, weight_decay=1e-3,
                       history_noise=0.3, gradient=gradient)
     p_ref, v_ref = p.copy(), v.copy()
-    err = tr.train_step(p, v, X, Hh, labels, np.random.default_rng(4), s, 0.5)
+    err = cd.train_step(p, v, X, Hh, labels, np.random.default_rng(4), s, 0.5)
     r = np.random.default_rng(4)
-    keys = tr.draw_keys(r, 30)
+    keys = cd.draw_keys(r, 30)
     Hn = Hh + 0.3 * r.standard_normal(Hh.shape)
     uq, uh = kn.step_uniforms(keys, 4, 5)
     st = naive.cd_statistics(p_ref, X, Hn, labels, uq, uh, 3, 5.0)
@@ -276,10 +276,10 @@ def test_gradients_merge_rows_of_equal_components(K, labelled):
     B = 50
     X, Hh = rng.normal(size=(B, 4)), rng.normal(size=(B, 8))
     labels = rng.integers(0, K, B) if labelled else np.full(B, -1)
-    st = tr.cd_statistics(p, X, Hh, labels, tr.draw_keys(rng, B), 2, 100.0)   # hot: k⁻ often ≠ k⁺
+    st = cd.cd_statistics(p, X, Hh, labels, cd.draw_keys(rng, B), 2, 100.0)   # hot: k⁻ often ≠ k⁺
     if K > 1:
         assert 0 < np.sum(st.kpos == st.kneg) < B
-    g = tr.gradients(p, X, Hh, st, "exact")
+    g = cd.gradients(p, X, Hh, st, "exact")
     want = naive.gradients(p, X, Hh, st.kpos, st.ppos, st.xneg, st.kneg, st.pneg, "exact")
     assert_params_close(g, want, rtol=1e-12, atol=1e-12)
 
@@ -305,13 +305,13 @@ def test_fused_kernel_does_not_depend_on_the_block_partition(labelled):
     p, rng = random_model(K, D, H, N, seed=17)
     X, Hh = rng.normal(size=(B, D)), rng.normal(size=(B, N * D))
     labels = rng.integers(0, K, B) if labelled else np.full(B, -1)
-    keys = tr.draw_keys(rng, B)
+    keys = cd.draw_keys(rng, B)
     hA, hB = kn.history_products(p, Hh)
     outs = []
     for nblk in (1, 2, 5, B):
         o = [np.empty(B, np.int64), np.empty((B, H)), np.empty((B, D)), np.empty(B, np.int64), np.empty((B, H)),
              np.empty((B, D)), np.empty((B, D))]
-        tr._cd_fused(X, hA, hB, p.C, p.Dh.reshape(-1), p.W, p.Wt(), kn.concat_weights(p.W), labels, keys, M, 2.0,
+        cd._cd_fused(X, hA, hB, p.C, p.Dh.reshape(-1), p.W, p.Wt(), kn.concat_weights(p.W), labels, keys, M, 2.0,
                      nblk, *o)
         outs.append(o)
     for o in outs[1:]:
@@ -319,7 +319,7 @@ def test_fused_kernel_does_not_depend_on_the_block_partition(labelled):
     chat, _ = p.history_terms(Hh)
     rows = np.arange(B)
     assert np.array_equal(outs[0][5], chat[rows, outs[0][0]]) and np.array_equal(outs[0][6], chat[rows, outs[0][3]])
-    st = tr.cd_statistics(p, X, Hh, labels, keys, M, 2.0, "blas")
+    st = cd.cd_statistics(p, X, Hh, labels, keys, M, 2.0, "blas")
     assert np.array_equal(st.cpos, chat[rows, st.kpos]) and np.array_equal(st.cneg, chat[rows, st.kneg])
 
 
@@ -333,10 +333,10 @@ def test_component_norm_own_divides_each_component_by_its_share():
     s_batch = ModelSettings(components=3, hidden=6, cd_steps=2, tau=5.0, lr=0.05, lr_A=0.05, labelled=True)
     s_own = dataclasses.replace(s_batch, component_norm="own")
     pa, pb = p.copy(), p.copy()
-    tr.train_step(pa, p.zeros_like(), X, Hh, labels, np.random.default_rng(2), s_batch, 0.0)
-    tr.train_step(pb, p.zeros_like(), X, Hh, labels, np.random.default_rng(2), s_own, 0.0)
-    st = tr.cd_statistics(p, X, Hh, labels, tr.draw_keys(np.random.default_rng(2), B), 2, 5.0)
-    nk = tr.component_shares(st, 3)
+    cd.train_step(pa, p.zeros_like(), X, Hh, labels, np.random.default_rng(2), s_batch, 0.0)
+    cd.train_step(pb, p.zeros_like(), X, Hh, labels, np.random.default_rng(2), s_own, 0.0)
+    st = cd.cd_statistics(p, X, Hh, labels, cd.draw_keys(np.random.default_rng(2), B), 2, 5.0)
+    nk = cd.component_shares(st, 3)
     assert nk.sum() == B and np.all(nk > 0)
     for name in NAMES:
         da, db = getattr(pa, name) - getattr(p, name), getattr(pb, name) - getattr(p, name)
@@ -349,7 +349,7 @@ def test_component_norm_leaves_the_crbm_alone():
     X, Hh = rng.normal(size=(20, 3)), rng.normal(size=(20, 3))
     s = ModelSettings(components=1, hidden=5, cd_steps=2, lr=0.05)
     pa, pb = p.copy(), p.copy()
-    tr.train_step(pa, p.zeros_like(), X, Hh, np.full(20, -1), np.random.default_rng(3), s, 0.0)
-    tr.train_step(pb, p.zeros_like(), X, Hh, np.full(20, -1), np.random.default_rng(3),
+    cd.train_step(pa, p.zeros_like(), X, Hh, np.full(20, -1), np.random.default_rng(3), s, 0.0)
+    cd.train_step(pb, p.zeros_like(), X, Hh, np.full(20, -1), np.random.default_rng(3),
                   dataclasses.replace(s, component_norm="own"), 0.0)
     assert_params_close(pa, pb, rtol=0, atol=0)

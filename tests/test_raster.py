@@ -12,8 +12,8 @@ from fasttrack.body import body_from_lengths, pose_cones, rest_pose
 from fasttrack.errors import InputError
 from fasttrack.vision import naive
 from fasttrack.vision.camera import look_at
-from fasttrack.vision.outline import (bridge_sides, cone_outlines, convex_hull, ellipse_table, long_sides, split_hull,
-                                      two_polygon_hull)
+from fasttrack.vision.hull import bridge_sides, convex_hull, long_sides, split_hull, two_polygon_hull
+from fasttrack.vision.outline import cone_outlines, ellipse_table
 from fasttrack.vision.raster import (foreground_bits, polygons_to_hulls, popcount64, rasterize,
                                      silhouette_counts)
 from fasttrack.vision.settings import NEAR_PLANE_MM

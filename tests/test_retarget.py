@@ -14,7 +14,9 @@ from fasttrack.body.kinematics import pose_markers, validity
 from fasttrack.body.model import DOF_INDEX, DOF_LOWER, DOF_UPPER, FRAME_INDEX, MARKERS
 from fasttrack.cli import main as cli_main
 from fasttrack.errors import InputError
-from fasttrack.motion.retarget import _euler3, load_take, project_dofs, retarget, unwrap_into_limits
+from fasttrack.motion.retarget import load_take, retarget
+from fasttrack.motion.unwrap import unwrap_into_limits
+from fasttrack.motion.dof_fit import _euler3, project_dofs
 from fasttrack.motion.skeleton import Clip, Skeleton, euler_to_matrix, read_mocap, rot_axis
 
 ROOT = Path(__file__).resolve().parents[1]

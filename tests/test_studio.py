@@ -12,9 +12,9 @@ import pytest
 import yaml
 
 from fasttrack.errors import InputError
-from fasttrack.studio import render as rd
-from fasttrack.studio.actor import (KIND_CAPSULE, bone_kind, build_actor, capsules, demo_walk, ellipsoids,
-                                    skeleton_segments)
+from fasttrack.studio import rays as ry, reference as rf, render as rd, scene as sc
+from fasttrack.studio.actor import bone_kind, build_actor, demo_walk, skeleton_segments
+from fasttrack.studio.solids import KIND_CAPSULE, capsules, ellipsoids
 from fasttrack.studio.rig import humaneva_rig, load_rig, preset
 from fasttrack.take.rig import Rig, read_rig_file, resize_camera
 from fasttrack.studio.settings import StudioSettings
@@ -96,7 +96,7 @@ def test_capsule_intersection_matches_convex_reference():
         d = (aim - o) / np.linalg.norm(aim - o)
         prm = np.zeros(12)
         prm[:8] = [*a, *b, ra, rb]
-        t, nx, ny, nz = rd._hit_capsule(prm, *o, *d)
+        t, nx, ny, nz = ry._hit_capsule(prm, *o, *d)
         ref = first_hit(lambda p: capsule_distance(p, a, b, ra, rb), o, d, 5000.0)
         if ref is None:
             assert t < 0
@@ -126,7 +126,7 @@ def test_ellipsoid_intersection_matches_reference():
         o = 1500 * o / np.linalg.norm(o)
         aim = c + rng.normal(0, 120, 3)
         d = (aim - o) / np.linalg.norm(aim - o)
-        t, *n = rd._hit_ellipsoid(prm, *o, *d)
+        t, *n = ry._hit_ellipsoid(prm, *o, *d)
         ref = first_hit(lambda p: np.linalg.norm(M @ (p - c)) - 1.0, o, d, 4000.0)
         if ref is None:
             assert t < 0
@@ -152,7 +152,7 @@ def test_ellipsoid_intersection_matches_reference():
 def test_rays_invert_the_distorted_projection():
     for cam in small_rig(("BW3", "C2")).cameras:
         assert cam.kc[0] < -0.1
-        view = rd.CameraView(cam)
+        view = ry.CameraView(cam)
         v, u = np.mgrid[0:cam.height, 0:cam.width]
         for s in (500.0, 4000.0):
             uv = cam.project(view.origin + s * view.rays)
@@ -164,7 +164,7 @@ def test_rays_invert_the_distorted_projection():
 def test_too_strong_distortion_is_an_input_error():
     cam = dataclasses.replace(small_rig(("BW1",)).cameras[0], kc=np.array([-2.5, 0.0, 0, 0, 0]))
     with pytest.raises(InputError, match="distortion"):
-        rd.CameraView(cam)
+        ry.CameraView(cam)
 
 
 # ----------------------------------------------------------------------------------------------
@@ -174,8 +174,8 @@ def test_too_strong_distortion_is_an_input_error():
 def empty_plate(cam, depth=np.inf, floor=False):
     H, W = cam.height, cam.width
     colour = np.zeros((H, W, 3))
-    return rd.Plate(colour, np.full((H, W), depth), np.full((H, W), int(floor), dtype=np.uint8),
-                    rd.to_sensor(colour, cam.grey))
+    return sc.Plate(colour, np.full((H, W), depth), np.full((H, W), int(floor), dtype=np.uint8),
+                    sc.to_sensor(colour, cam.grey))
 
 
 def stick_figure(n_frames=3):
@@ -190,8 +190,8 @@ def stick_figure(n_frames=3):
 def test_mask_is_where_the_solids_project():
     sol = stick_figure()
     cam = small_rig(("C1",), 160, 120).cameras[0]
-    view = rd.CameraView(cam)
-    light = rd.Light(np.array([0.0, 0.0, 1.0]))
+    view = ry.CameraView(cam)
+    light = sc.Light(np.array([0.0, 0.0, 1.0]))
     for f in range(sol.n_frames):
         _, mask = rd.render_actor(view, empty_plate(cam), sol, f, light, shadow=False)
         # every bone end (a sphere centre, radius >= 30 mm, i.e. several pixels) lands inside the mask
@@ -199,7 +199,7 @@ def test_mask_is_where_the_solids_project():
         uv = np.rint(cam.project(ends)).astype(int)
         assert np.all(mask[uv[:, 1], uv[:, 0]] == 1)
         # and the mask is exactly the pixels whose ray meets a solid (plain NumPy z-buffer)
-        idx, _ = rd.reference_mask(view, sol, f)
+        idx, _ = rf.reference_mask(view, sol, f)
         assert np.array_equal(mask, (idx >= 0).astype(np.uint8))
         # nothing lies outside the projected bounding boxes of the solids
         uvb = cam.project(sol.corners(f).reshape(-1, 3))
@@ -223,7 +223,7 @@ def test_bounded_rectangles_change_nothing():
     H, W = plate_cam.height, plate_cam.width
     full = np.tile([0, 0, W, H], (len(scene.boxes), 1)).astype(np.int64)
     img, depth, floor = np.empty((H, W, 3)), np.empty((H, W)), np.empty((H, W), np.uint8)
-    rd._plate_kernel(view.rays, view.origin, scene.boxes, scene.colours, scene.style, full, full, scene.floor,
+    sc._plate_kernel(view.rays, view.origin, scene.boxes, scene.colours, scene.style, full, full, scene.floor,
                      scene.floor_style, scene.tiles, scene.grain, light.direction, light.ambient, light.diffuse,
                      light.shadow_factor, img, depth, floor)
     assert np.array_equal(img, plate.colour) and np.array_equal(depth, plate.depth)
@@ -232,18 +232,18 @@ def test_bounded_rectangles_change_nothing():
 
 def test_near_solid_occludes_far_one():
     cam = look_at("C", (0.0, -3000.0, 1000.0), (0.0, 0.0, 1000.0), width=64, height=48, focal=80.0)
-    view = rd.CameraView(cam)
+    view = ry.CameraView(cam)
     centres = np.array([[[0.0, -1000.0, 1000.0], [0.0, 1000.0, 1000.0]]])      # near (small), far (large)
     A = np.broadcast_to(np.eye(3), (1, 2, 3, 3))
     sol = ellipsoids(centres, A, np.array([[300.0] * 3, [900.0] * 3]), np.array([[1.0, 0, 0], [0, 1.0, 0]]))
-    light = rd.Light(np.array([0, -1.0, 0.0]), 0.0, 1.0)
+    light = sc.Light(np.array([0, -1.0, 0.0]), 0.0, 1.0)
     img, mask = rd.render_actor(view, empty_plate(cam), sol, 0, light, shadow=False)
     # the centre pixel sees the near, red sphere head-on: BGR = (0, 0, 255)
     assert np.allclose(img[24, 32], [0, 0, 255], atol=1.0)
     # a pixel beside the near sphere's disc but inside the far one's is green
     u = int(32 + 80 * 600 / 4000)
     assert img[24, u, 1] > 200 and img[24, u, 2] == 0
-    idx, depth = rd.reference_mask(view, sol, 0)
+    idx, depth = rf.reference_mask(view, sol, 0)
     assert idx[24, 32] == 0 and depth[24, 32] == pytest.approx(2000.0 - 300.0, abs=1.0)
     # swapping the order of the solids does not change the picture (a z-buffer, not painter's order)
     swapped = ellipsoids(centres[:, ::-1], A, np.array([[900.0] * 3, [300.0] * 3]), np.array([[0, 1.0, 0], [1.0, 0, 0]]))
@@ -253,21 +253,21 @@ def test_near_solid_occludes_far_one():
 
 def test_scene_occludes_actor_behind_it():
     cam = look_at("C", (0.0, -3000.0, 1000.0), (0.0, 0.0, 1000.0), width=32, height=24, focal=40.0)
-    view = rd.CameraView(cam)
+    view = ry.CameraView(cam)
     sol = ellipsoids(np.zeros((1, 1, 3)) + [0, 0, 1000.0], np.eye(3)[None, None], [[200.0] * 3], [[1.0, 1, 1]])
-    _, mask = rd.render_actor(view, empty_plate(cam, depth=1000.0), sol, 0, rd.Light(np.array([0, 0, 1.0])), False)
+    _, mask = rd.render_actor(view, empty_plate(cam, depth=1000.0), sol, 0, sc.Light(np.array([0, 0, 1.0])), False)
     assert mask.sum() == 0
-    _, mask = rd.render_actor(view, empty_plate(cam, depth=5000.0), sol, 0, rd.Light(np.array([0, 0, 1.0])), False)
+    _, mask = rd.render_actor(view, empty_plate(cam, depth=5000.0), sol, 0, sc.Light(np.array([0, 0, 1.0])), False)
     assert mask.sum() > 0
 
 
 def test_floor_shadow_darkens_by_the_shadow_factor():
     cam = look_at("C", (0.0, -4000.0, 3000.0), (0.0, 0.0, 0.0), width=80, height=60, focal=70.0)
-    scene = rd.Scene(np.zeros((0, 2, 3)), np.zeros((0, 2, 3)), np.zeros((0, 4)), np.array([[0.5, 0.5, 0.5]] * 2),
+    scene = sc.Scene(np.zeros((0, 2, 3)), np.zeros((0, 2, 3)), np.zeros((0, 4)), np.array([[0.5, 0.5, 0.5]] * 2),
                      np.array([0.0, 0.0]), np.ones((4, 4)), np.zeros((8, 8)))
-    light = rd.Light(np.array([0.0, 0.0, 1.0]), 0.4, 0.5, shadow_factor=0.6)
-    view = rd.CameraView(cam)
-    plate = rd.render_plate(view, scene, light)
+    light = sc.Light(np.array([0.0, 0.0, 1.0]), 0.4, 0.5, shadow_factor=0.6)
+    view = ry.CameraView(cam)
+    plate = sc.render_plate(view, scene, light)
     assert plate.floor.all() and np.allclose(plate.colour, 0.5 * 0.9)
     sol = ellipsoids(np.array([[[0.0, 0.0, 1500.0]]]), np.eye(3)[None, None], [[400.0] * 3], [[1.0, 1, 1]])
     img, mask = rd.render_actor(view, plate, sol, 0, light, shadow=True)
@@ -287,9 +287,9 @@ def test_sensor_noise_and_grey():
     assert abs(out.mean() - 100.0) < 0.05
     assert out.std() == pytest.approx(np.sqrt(4.0 + 1.0 / 12.0), rel=0.03)
     assert np.array_equal(rd.sensor(img, 0.0, 0.0, rng), np.full((200, 300), 100, np.uint8))
-    grey = rd.to_sensor(np.array([[0.2, 0.4, 0.6]]), True)
+    grey = sc.to_sensor(np.array([[0.2, 0.4, 0.6]]), True)
     assert grey.shape == (1, 1) and grey[0, 0] == pytest.approx(255 * (0.299 * 0.2 + 0.587 * 0.4 + 0.114 * 0.6), rel=1e-6)
-    assert np.allclose(rd.to_sensor(np.array([0.2, 0.4, 0.6]), False), [153, 102, 51])
+    assert np.allclose(sc.to_sensor(np.array([0.2, 0.4, 0.6]), False), [153, 102, 51])
 
 
 # ----------------------------------------------------------------------------------------------

@@ -1,4 +1,4 @@
-"""Angle continuity (fasttrack.motion.retarget.continuous_into_limits): no 360° drift after arm circles.
+"""Angle continuity (fasttrack.motion.unwrap.continuous_into_limits): no 360° drift after arm circles.
 
 Euler angles near the shoulder's gimbal lock (arm sideways, horizontal) wind by 2π per small arm
 circle; plain unwrapping keeps the winding for the rest of the take, so the same later posture reads
@@ -15,7 +15,8 @@ import pytest
 from fasttrack.body.model import DOF_INDEX, DOF_LOWER, DOF_UPPER, N_DOF
 from fasttrack.motion.intake import TakeOptions
 from fasttrack.motion.limits import limit_report
-from fasttrack.motion.retarget import continuous_into_limits, load_take
+from fasttrack.motion.retarget import load_take
+from fasttrack.motion.unwrap import continuous_into_limits
 
 from test_user_mapping import GAME_MAP, Take, _euler, _write_bvh, GEN
 

@@ -16,7 +16,7 @@ import fasttrack.kernels as kernels
 from fasttrack.body import kinematics
 from fasttrack.config import load_config
 from fasttrack.experiment import artefacts, plan, runner, takes
-from fasttrack.models import energy, io as model_io, kernels as kn, naive, predict, train
+from fasttrack.models import cd, energy, io as model_io, kernels as kn, naive, predict
 from fasttrack.models.params import init_params
 from fasttrack.motion import retarget
 from fasttrack.tracking import scoring
@@ -93,7 +93,7 @@ KERNEL_OWNERS = {
     "cones_kernel": (kinematics, "cones_kernel"),
     "validity_kernel": (kinematics, "validity_kernel"),
     "pose_cones_validity_kernel": (kinematics, "pose_cones_validity_kernel"),
-    "cd_kernel": (train, "_cd_fused"),
+    "cd_kernel": (cd, "_cd_fused"),
     "predict_kernel": (predict, "_predict_kernel"),
     "likelihood_kernel": (likelihood, "likelihood_kernel"),
     "pose_likelihood_kernel": (scoring, "pose_likelihood_kernel"),

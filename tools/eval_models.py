@@ -36,7 +36,7 @@ from fasttrack.models.io import load_model, save_model  # noqa: E402
 from fasttrack.models.predict import predict  # noqa: E402
 from fasttrack.models.settings import ModelSettings  # noqa: E402
 from fasttrack.models.train import train  # noqa: E402
-from fasttrack.motion import datasets  # noqa: E402
+from fasttrack.motion import datasets, windows  # noqa: E402
 from fasttrack.motion.representation import step_from_invariant, to_invariant  # noqa: E402
 from fasttrack.motion.settings import DataSettings  # noqa: E402
 
@@ -67,7 +67,7 @@ def evaluate(model, seqs, label_names, S: int, G: int, rng, precision: str = "fl
     for seq in seqs:
         inv = to_invariant(seq.poses)                       # row r: step into pose r+1
         z = model.normalizer.encode(inv)
-        X, H, _, ti = datasets.windows([z], N)              # target row t, history rows t-1..t-N
+        X, H, _, ti = windows.windows([z], N)              # target row t, history rows t-1..t-N
         prev = seq.poses[ti]                                # p_{t} of the invariant row t is poses[t+1]
         truth = seq.poses[ti + 1]
         n = X.shape[0]
@@ -107,7 +107,7 @@ def main(argv=None) -> int:
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     data = data_settings()
-    X, H, labels, names, norm = datasets.training_set(data, 1)
+    X, H, labels, names, norm = windows.training_set(data, 1)
     test = datasets.test_sequences(data)
     print(f"training windows: {X.shape[0]} ({dict(zip(names, np.bincount(labels)))}), "
           f"held out: {', '.join(f'{s.name} ({s.label}, {s.n_frames} frames)' for s in test)}", flush=True)

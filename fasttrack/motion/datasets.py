@@ -1,4 +1,4 @@
-"""Pose sequences, training windows, splits and synthetic joins (DESIGN §4–§5, paper §6 "Learning").
+"""Pose sequences, splits and synthetic joins (DESIGN §4–§5, paper §6 "Learning").
 
 Notation: a :class:`Sequence` holds T global poses ``p_0..p_{T−1}`` (T,40) and the ground-truth
 markers (T,15,3) of one take (or of a synthetic join). The models train on the z-scored
@@ -15,7 +15,7 @@ Activity labels are per frame, stored run-length encoded in ``Sequence.segments`
 
 * :func:`load_sequences` — retarget takes (``fasttrack.motion.retarget.load_take``; memoised per
   process on (path, fps, skeleton), optionally cached on disk) and cut them to ``start:stop``.
-* :func:`windows`, :func:`window_labels`, :func:`build_training_set`, :func:`training_set`.
+* the training windows made from the sequences are :mod:`fasttrack.motion.windows`.
 * :func:`join` — one take continued by another with a short blend (the walk→jog test of §6.2);
   :func:`join_sequence` — a join built on the clips (phase-matched blends, standing parts) as the
   studio renders it.
@@ -40,11 +40,10 @@ import numpy as np
 from ..body.model import ANGLE_DOF, N_DOF, N_MARKERS, ROOT_XY, ROOT_YAW, BodyShape
 from ..errors import InputError
 from ..io import atomic_path
-from .representation import ABSOLUTE_DOF, VELOCITY_DOF, Normalizer, from_invariant, to_invariant, wrap_angle
+from .representation import ABSOLUTE_DOF, VELOCITY_DOF, from_invariant, to_invariant, wrap_angle
 
-__all__ = ["Sequence", "load_sequences", "windows", "window_labels", "build_training_set", "training_set",
-           "train_sequences", "test_sequences", "load_joins", "join", "join_sequence", "spec_clip", "split_by_name", "split_random",
-           "INVARIANT_OFFSET"]
+__all__ = ["Sequence", "load_sequences", "train_sequences", "test_sequences", "load_joins", "join", "join_sequence",
+           "spec_clip", "split_by_name", "split_random", "INVARIANT_OFFSET"]
 
 #: invariant row t of a sequence describes pose frame t + INVARIANT_OFFSET
 INVARIANT_OFFSET = 1
@@ -324,83 +323,6 @@ def test_sequences(data, cache_dir=None) -> list[Sequence]:
     cache_dir = cache_dir if cache_dir is not None else data.cache
     return (load_sequences(data.test, data.fps, cache_dir, "data.test")
             + load_joins(data.join, data.fps, data.blend, cache_dir))
-
-
-# --------------------------------------------------------------------------------------------------
-# training windows
-# --------------------------------------------------------------------------------------------------
-
-def windows(seqs_z, order: int) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-    """All order-N windows of a list of (L_i, D) arrays.
-
-    Returns X (n,D) = x_t, H (n,N·D) with ``H[:, k·D:(k+1)·D] = x_{t−1−k}``, and for each window
-    the sequence index and t (row of that sequence). Rows t = N..L_i−1 of each sequence; none
-    crosses a boundary; a sequence with L_i ≤ N gives none.
-    """
-    order = int(order)
-    if order < 1:
-        raise ValueError(f"windows: order must be >= 1, got {order}")
-    arrs = [np.asarray(z, dtype=np.float64) for z in seqs_z]
-    if any(a.ndim != 2 for a in arrs):
-        raise ValueError("windows: every sequence must be a 2-D (L, D) array")
-    D = arrs[0].shape[1] if arrs else N_DOF
-    if any(a.shape[1] != D for a in arrs):
-        raise ValueError(f"windows: all sequences must have the same width, got {[a.shape[1] for a in arrs]}")
-    X, H, si, ti = [], [], [], []
-    lags = 1 + np.arange(order)
-    for s, z in enumerate(arrs):
-        t = np.arange(order, z.shape[0])
-        if t.size == 0:
-            continue
-        X.append(z[t])
-        H.append(z[t[:, None] - lags[None, :]].reshape(t.size, order * D))
-        si.append(np.full(t.size, s, dtype=np.int64))
-        ti.append(t.astype(np.int64))
-    if not X:
-        return (np.zeros((0, D)), np.zeros((0, order * D)), np.zeros(0, np.int64), np.zeros(0, np.int64))
-    return (np.ascontiguousarray(np.concatenate(X)), np.ascontiguousarray(np.concatenate(H)),
-            np.concatenate(si), np.concatenate(ti))
-
-
-def window_labels(seqs: list[Sequence], seq_index, t_index, label_names=None,
-                  offset: int = INVARIANT_OFFSET) -> tuple[np.ndarray, tuple[str, ...]]:
-    """Integer label (n,) of each window's target frame and the label names.
-
-    The target of window (s, t) is pose frame ``t + offset`` of ``seqs[s]`` (offset 1 when the
-    windows were made from :func:`to_invariant` rows). ``label_names`` default: labels in order
-    of first appearance over the windows; a label missing from a given ``label_names`` is an error.
-    """
-    frame_labels = [s.frame_labels for s in seqs]
-    names = [frame_labels[s][t + offset] for s, t in zip(np.asarray(seq_index), np.asarray(t_index))]
-    if label_names is None:
-        label_names = tuple(dict.fromkeys(names))
-    label_names = tuple(label_names)
-    lookup = {n: i for i, n in enumerate(label_names)}
-    missing = sorted(set(names) - set(lookup))
-    if missing:
-        raise InputError(f"activity labels {missing} are not among the model's labels {list(label_names)}")
-    return np.array([lookup[n] for n in names], dtype=np.int64), label_names
-
-
-def build_training_set(seqs: list[Sequence], order: int, floor=None, where: str = "data.train"):
-    """(X, H, labels, label_names, normalizer) from sequences: invariant → fit z-scoring on all frames → windows."""
-    if not seqs:
-        raise InputError(f"{where}: no training sequences; list at least one take under {where}")
-    inv = [to_invariant(s.poses) for s in seqs]
-    if sum(len(v) for v in inv) == 0:
-        raise InputError(f"{where}: every training sequence has a single frame; velocities need at least 2")
-    norm = Normalizer.fit([v for v in inv if len(v)], floor=floor)
-    X, H, si, ti = windows([norm.encode(v) for v in inv], order)
-    if X.shape[0] == 0:
-        raise InputError(f"{where}: no training window of order {order}: every sequence has at most {order + 1} "
-                         f"frames; use longer takes (at least {order + 2} frames) or a lower model.order")
-    labels, names = window_labels(seqs, si, ti)
-    return X, H, labels, names, norm
-
-
-def training_set(cfg_data, order: int, cache_dir=None):
-    """What ``fasttrack train`` needs: load ``data.train``, then :func:`build_training_set`."""
-    return build_training_set(train_sequences(cfg_data, cache_dir), order)
 
 
 # --------------------------------------------------------------------------------------------------

@@ -24,6 +24,8 @@ Per frame and frame f, in tree order (parent p first), vectorised over time:
    shoulder exactly: ``Rx(a) Rz(b) v̂ = ŵ(t)`` with v the mean torso-frame shoulder direction;
 4. ``R_f = R_p · R(θ_f)`` — the *model's* rotation, so projection errors do not accumulate.
 
+(Step 3 is :mod:`fasttrack.motion.dof_fit`; the unwrapping below is :mod:`fasttrack.motion.unwrap`.)
+
 Angles are unwrapped over time (``np.unwrap``) and each series is shifted by a multiple of 2π
 into its joint limits where that helps; then, for each joint whose series still leaves its limits,
 :func:`continuous_into_limits` picks per frame among the equivalent angle sets (the other Euler
@@ -43,25 +45,21 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
-from .._jit import njit
 from ..body.kinematics import forward_kinematics, markers as fk_markers
 from ..body.model import (DOF_AXIS, DOF_LOWER, DOF_UPPER, FRAME_DOF_COUNT, FRAME_DOF_START, FRAME_INDEX,
                           FRAME_PARENT, FRAMES, LENGTH_TABLE, MARKERS, N_DOF, N_FRAMES, BodyShape,
                           body_from_lengths)
 from ..errors import InputError
+from .dof_fit import _dof_rotation, _euler3_both, _point_clavicle, project_dofs
 from .families import POINT_KEYS, resolve_frames, resolve_points
 from .limits import MOSTLY_INVALID, LimitReport, invalid_warning, limit_report  # noqa: F401
-from .skeleton import Clip, matrix_to_euler, read_mocap, rot_axis, wrap
+from .skeleton import Clip
+from .unwrap import continuous_into_limits, unwrap_into_limits
 
 #: weight of the segment axis against the other local axes in the 1-/2-DoF least squares
 AXIS_WEIGHT = 100.0
 #: weight of the source twist axis added to the hinge axis (|d1 × d2| = sin of the bend angle)
 HINGE_BLEND = 0.05
-#: Levenberg–Marquardt iterations and damping for 2-DoF projections
-LM_ITERS = 12
-LM_DAMPING = 1e-9
-
-_E = np.eye(3)
 
 
 @dataclass(frozen=True)
@@ -125,309 +123,6 @@ def _hinge_axis(d1, d2, x_ref):
 def _mean_offset(Rp, tp, m):
     """``mean_t R_pᵀ (m − t_p)`` (3,)."""
     return np.einsum("fji,fj->fi", Rp, m - tp).mean(axis=0)
-
-
-# --------------------------------------------------------------------------------------------------
-# projection onto a joint's DoF
-# --------------------------------------------------------------------------------------------------
-
-_SKEW = np.array([[[0, 0, 0], [0, 0, -1], [0, 1, 0]],
-                  [[0, 0, 1], [0, 0, 0], [-1, 0, 0]],
-                  [[0, -1, 0], [1, 0, 0], [0, 0, 0]]], dtype=np.float64)
-
-
-def _dof_rotation(axes, theta):
-    R = np.broadcast_to(np.eye(3), theta.shape[:1] + (3, 3)).copy()
-    for i, ax in enumerate(axes):
-        R = R @ rot_axis(ax, theta[:, i])
-    return R
-
-
-def _fit_cost(axes, theta, U, Rt, w):
-    R = _dof_rotation(axes, theta)
-    return np.sum(w * np.sum((R @ U - Rt @ U) ** 2, axis=-2), axis=-1)
-
-
-def project_dofs(axes: tuple[int, ...], Rt: np.ndarray, weights, theta0=None) -> np.ndarray:
-    """``argmin_θ Σ_k w_k ‖R(θ) e_k − Rt e_k‖²`` for ``R(θ) = Π_i R_{axes[i]}(θ_i)``; Rt (F,3,3) → θ (F,n).
-
-    One DoF: closed form ``θ = atan2(Σ w r·(a×u), Σ w r·u⊥)``. Two DoF: Levenberg–Marquardt from
-    ``theta0`` (default: the Euler decomposition with the missing axis in the middle, dropped).
-    """
-    w = np.asarray(weights, dtype=np.float64)
-    F = Rt.shape[0]
-    n = len(axes)
-    if n == 1:
-        a = axes[0]
-        num = np.zeros(F)
-        den = np.zeros(F)
-        for k in range(3):
-            u = _E[k]
-            r = Rt[:, :, k]
-            num += w[k] * (r @ np.cross(_E[a], u))
-            den += w[k] * (r @ (u - u[a] * _E[a]))
-        return np.arctan2(num, den)[:, None]
-    if n != 2:
-        raise ValueError("project_dofs: 1 or 2 axes (use the exact Euler decomposition for 3)")
-    if theta0 is None:
-        mid = 3 - axes[0] - axes[1]
-        prin, _ = matrix_to_euler(Rt, "xyz"[axes[0]] + "xyz"[mid] + "xyz"[axes[1]])
-        theta0 = prin[:, [0, 2]]
-    theta = np.array(theta0, dtype=np.float64, copy=True)
-    sw = np.sqrt(w)
-    target = Rt * sw[None, None, :]                     # columns sqrt(w_k) Rt e_k
-    cost = _fit_cost(axes, theta, _E, Rt, w)
-    for _ in range(LM_ITERS):
-        R0 = rot_axis(axes[0], theta[:, 0])
-        R1 = rot_axis(axes[1], theta[:, 1])
-        R = R0 @ R1
-        res = (R * sw - target).reshape(F, 9)           # column-stacked residual
-        J0 = (R0 @ _SKEW[axes[0]] @ R1 * sw).reshape(F, 9)
-        J1 = (R0 @ R1 @ _SKEW[axes[1]] * sw).reshape(F, 9)
-        Jm = np.stack([J0, J1], axis=-1)                # (F, 9, 2)
-        A = np.einsum("fki,fkj->fij", Jm, Jm)
-        g = np.einsum("fki,fk->fi", Jm, res)
-        A[:, 0, 0] += LM_DAMPING + 1e-12
-        A[:, 1, 1] += LM_DAMPING + 1e-12
-        step = -np.linalg.solve(A, g[..., None])[..., 0]
-        new = theta + step
-        c_new = _fit_cost(axes, new, _E, Rt, w)
-        better = c_new <= cost
-        half = theta + 0.5 * step
-        c_half = _fit_cost(axes, half, _E, Rt, w)
-        use_half = ~better & (c_half < cost)
-        theta = np.where(better[:, None], new, np.where(use_half[:, None], half, theta))
-        cost = np.where(better, c_new, np.where(use_half, c_half, cost))
-    return theta
-
-
-def _point_clavicle(v, w):
-    """(a, b) with ``Rx(a) Rz(b) v = w`` for unit v (3,) and unit w (F,3); the solution with the smaller |b|."""
-    rho = np.hypot(v[0], v[1])
-    phi = np.arctan2(v[1], v[0])
-    c = np.clip(w[:, 0] / max(rho, 1e-12), -1.0, 1.0)
-    cands = np.stack([np.arccos(c) - phi, -np.arccos(c) - phi], axis=1)
-    cands = wrap(cands)
-    b = np.where(np.abs(cands[:, 0]) <= np.abs(cands[:, 1]), cands[:, 0], cands[:, 1])
-    # after Rz(b): (.., rho sin(b+phi), vz) in the y-z plane; Rx(a) turns it onto (wy, wz)
-    a = np.arctan2(w[:, 2], w[:, 1]) - np.arctan2(v[2], rho * np.sin(b + phi))
-    return np.stack([wrap(a), b], axis=1)
-
-
-@njit
-def _pick_branches(A, B, lower, upper, out):
-    """Per frame, the Euler branch (A or B, (F,3)) nearest the previous pick; frame 0 by limit violation."""
-    F = A.shape[0]
-    two_pi = 2.0 * np.pi
-    for t in range(F):
-        if t == 0:
-            va = 0.0
-            vb = 0.0
-            for k in range(3):
-                for src in range(2):
-                    x = A[0, k] if src == 0 else B[0, k]
-                    best = 1e300
-                    for m in range(-2, 3):
-                        y = x + m * two_pi
-                        v = 0.0
-                        if y < lower[k]:
-                            v = lower[k] - y
-                        elif y > upper[k]:
-                            v = y - upper[k]
-                        if v < best:
-                            best = v
-                    if src == 0:
-                        va += best
-                    else:
-                        vb += best
-            use_b = vb < va - 1e-12
-        else:
-            da = 0.0
-            db = 0.0
-            for k in range(3):
-                d = A[t, k] - out[t - 1, k]
-                d = d - two_pi * np.floor((d + np.pi) / two_pi)
-                da += d * d
-                d = B[t, k] - out[t - 1, k]
-                d = d - two_pi * np.floor((d + np.pi) / two_pi)
-                db += d * d
-            use_b = db < da
-        for k in range(3):
-            out[t, k] = B[t, k] if use_b else A[t, k]
-
-
-def _euler3(axes: tuple[int, ...], Rrel, lower, upper):
-    return _euler3_both(axes, Rrel, lower, upper)[0]
-
-
-def _euler3_both(axes: tuple[int, ...], Rrel, lower, upper):
-    """(picked branch, the other branch) (F,3) of the Euler decomposition in ``axes``."""
-    prin, alt = matrix_to_euler(Rrel, "".join("xyz"[a] for a in axes))
-    out = np.empty_like(prin)
-    _pick_branches(np.ascontiguousarray(prin), np.ascontiguousarray(alt), np.ascontiguousarray(lower),
-                   np.ascontiguousarray(upper), out)
-    other = np.where(np.all(out == prin, axis=1, keepdims=True), alt, prin)
-    return out, other
-
-
-def unwrap_into_limits(poses: np.ndarray) -> np.ndarray:
-    """Unwrap every angle DoF over time, then shift each series by 2πk (|k| ≤ 2) to violate its limits least."""
-    x = poses.copy()
-    for d in range(N_DOF):
-        if DOF_AXIS[d] >= 3:
-            continue
-        s = np.unwrap(x[:, d])
-        lo, hi = DOF_LOWER[d], DOF_UPPER[d]
-        if np.isfinite(lo) or np.isfinite(hi):
-            best, best_k = None, 0
-            for k in (0, -1, 1, -2, 2):
-                y = s + 2 * np.pi * k
-                v = np.sum(np.maximum(lo - y, 0) + np.maximum(y - hi, 0))
-                if best is None or v < best - 1e-9:
-                    best, best_k = v, k
-            s = s + 2 * np.pi * best_k
-        x[:, d] = s
-    return x
-
-
-#: cost per radian·frame of leaving a joint limit, against the squared steps (rad²) of the path
-LIMIT_COST = 1.0
-#: cost per second of a 3-DoF joint on its non-principal Euler branch (|middle angle| > π/2): where
-#: both branches lie inside the limits, the path returns to the principal one (same posture, same
-#: angles) when a switch (steps of about π in the outer angles, cost ≈ 2π²) pays off within seconds
-ALT_BRANCH_COST = 5.0
-#: the 2π shifts tried per angle and frame, and the passes (each can undo one more turn)
-SHIFTS = (-1, 0, 1)
-MAX_PASSES = 8
-
-
-@njit
-def _limit_path(cand, pen, lower, upper, limit_cost, shifts, out_state):
-    """Viterbi over states (branch b, shifts k_i): cand (F,B,n) values, state value cand[t,b] + 2π k.
-
-    cost = Σ_t limit_cost·violation(t) + pen[t,b] + Σ_t ‖Δ_t‖² with every |Δ_t,i| ≤ π (else not allowed),
-    plus 1e-9 per frame off state 0 (branch 0, no shift: the series as given) to break ties towards it.
-    """
-    F, B, n = cand.shape
-    K = shifts.shape[0]
-    nk = K ** n
-    S = B * nk
-    two_pi = 2.0 * np.pi
-    val = np.empty((S, n))
-    prev_val = np.empty((S, n))
-    cost = np.empty(S)
-    new = np.empty(S)
-    back = np.empty((F, S), dtype=np.int64)
-    zero_k = 0
-    for i in range(n):
-        zero_k = zero_k * K + (K // 2)
-    for t in range(F):
-        for s in range(S):
-            b = s // nk
-            r = s % nk
-            v = 0.0
-            for i in range(n - 1, -1, -1):
-                k = shifts[r % K]
-                r //= K
-                x = cand[t, b, i] + two_pi * k
-                val[s, i] = x
-                if x < lower[i]:
-                    v += lower[i] - x
-                elif x > upper[i]:
-                    v += x - upper[i]
-            own = limit_cost * v + pen[t, b] + (0.0 if s == zero_k else 1e-9)
-            if t == 0:
-                new[s] = own
-                back[t, s] = -1
-            else:
-                best = np.inf
-                arg = -1
-                for q in range(S):
-                    if not np.isfinite(cost[q]):
-                        continue
-                    c = cost[q]
-                    ok = True
-                    for i in range(n):
-                        d = val[s, i] - prev_val[q, i]
-                        if d > np.pi + 1e-9 or d < -np.pi - 1e-9:
-                            ok = False
-                            break
-                        c += d * d
-                    if ok and c < best:
-                        best = c
-                        arg = q
-                new[s] = best + own
-                back[t, s] = arg
-        for s in range(S):
-            cost[s] = new[s]
-            for i in range(n):
-                prev_val[s, i] = val[s, i]
-    s_best = 0
-    for s in range(S):
-        if cost[s] < cost[s_best]:
-            s_best = s
-    for t in range(F - 1, -1, -1):
-        out_state[t] = s_best
-        s_best = back[t, s_best]
-
-
-def _violation(x, lo, hi):
-    return np.maximum(lo - x, 0.0) + np.maximum(x - hi, 0.0)
-
-
-def continuous_into_limits(poses: np.ndarray, others: dict, fps: float = 30.0) -> np.ndarray:
-    """Per joint leaving its limits: the path of equivalent angle sets (module docstring) that leaves them least.
-
-    ``others`` maps a 3-DoF joint's DoF indices (tuple) to its other Euler branch (F,3); every other
-    limited angle DoF is treated alone (2π shifts only). A joint's series is replaced only where the
-    path lowers its total violation; steps stay within ±π.
-    """
-    x = poses.copy()
-    groups = [(tuple(ix), oth) for ix, oth in others.items()]
-    grouped = {i for ix, _ in groups for i in ix}
-    groups += [((d,), None) for d in range(N_DOF) if DOF_AXIS[d] < 3 and d not in grouped]
-    shifts = np.array(SHIFTS, dtype=np.int64)
-    two_pi = 2.0 * np.pi
-    for ix, oth in groups:
-        ix_a = np.array(ix)
-        lo, hi = DOF_LOWER[ix_a], DOF_UPPER[ix_a]
-        if not (np.all(np.isfinite(lo)) or np.all(np.isfinite(hi))) and len(ix) == 1:
-            continue
-        cur = x[:, ix_a]
-        before = _violation(cur, lo, hi).sum()
-        for _ in range(MAX_PASSES):        # each pass undoes up to one more turn of winding
-            if before <= 0.0:
-                break
-            if oth is None:
-                cand = cur[:, None, :]
-            else:
-                near = oth + two_pi * np.round((cur - oth) / two_pi)
-                cand = np.stack([cur, near], axis=1)
-            pen = np.zeros(cand.shape[:2])
-            if oth is not None:
-                pen[np.abs(wrap(cand[:, :, 1])) > 0.5 * np.pi + 1e-9] = ALT_BRANCH_COST / fps
-            state = np.empty(x.shape[0], dtype=np.int64)
-            _limit_path(np.ascontiguousarray(cand), pen, np.ascontiguousarray(lo), np.ascontiguousarray(hi),
-                        LIMIT_COST, shifts, state)
-            K, n = len(SHIFTS), len(ix)
-            nk = K ** n
-            b = state // nk
-            r = state % nk
-            ks = np.empty((x.shape[0], n))
-            for i in range(n - 1, -1, -1):
-                ks[:, i] = shifts[r % K]
-                r //= K
-            path = cand[np.arange(x.shape[0]), b] + two_pi * ks
-            after = _violation(path, lo, hi).sum()
-            if not after < before - 1e-9:
-                break
-            cur, before = path, after
-            if oth is not None:            # the other branch of the new path's frames
-                oth = np.where((b == 1)[:, None], x[:, ix_a], oth)
-                x[:, ix_a] = path
-            else:
-                x[:, ix_a] = path
-    return x
 
 
 # --------------------------------------------------------------------------------------------------

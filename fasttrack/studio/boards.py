@@ -34,7 +34,8 @@ from ..io import atomic_path
 from ..vision.calibrate import Board
 from ..vision.calibration import camera_mapping
 from ..vision.camera import Camera, pixel_rays
-from .render import Studio, camera_key, sensor, stream, to_sensor
+from .render import Studio, camera_key, sensor, stream
+from .scene import to_sensor
 
 #: the hand-held board of the intrinsics views and the board laid on the floor
 HAND_BOARD = Board(9, 6, 60.0)

@@ -14,7 +14,7 @@ does not depend on the rig subset or on the frames rendered.
   C'_k = C_k + calib_centre_mm · b_k (b_k uniform unit); f'_k = f_k (1 ± calib_focal_pct / 100);
 * time offset: camera k ≥ 1 records the actor at t = f + δ_k, δ_k ~ U(−x, x), x = time_offset_frames;
 * motion blur: the image is the mean of ``shutter_samples`` renders at t + shutter · ((j + ½)/n − ½);
-  the actor's solids are interpolated linearly between frames (:func:`fasttrack.studio.actor.at_time`);
+  the actor's solids are interpolated linearly between frames (:func:`fasttrack.studio.solids.at_time`);
 * gain: image × (1 + lighting_pct/100) (take only, not the plates) × (1 + flicker_pct/100 · z),
   z ~ N(0, 1) per camera and frame (plates too), before the sensor's blur, noise and rounding;
 * lossy video: each frame through OpenCV's JPEG codec at ``video_quality`` (MJPG is one JPEG per
@@ -40,7 +40,7 @@ from ..vision.camera import Camera, perturbed
 
 #: random streams of the conditions (beside render's STREAM_SCENE, STREAM_FRAME, STREAM_PLATE)
 STREAM_CALIB, STREAM_SYNC, STREAM_GAIN, STREAM_PLATE_GAIN = 11, 12, 13, 14
-#: the room's height (mm), which a pillar reaches (render.make_scene's default room)
+#: the room's height (mm), which a pillar reaches (scene.make_scene's default room)
 ROOM_HEIGHT_MM = 3200.0
 #: JPEG quality of MJPG when ``video_quality`` is null
 DEFAULT_JPEG_QUALITY = 90
@@ -292,7 +292,7 @@ def check_clear(boxes, bounds: np.ndarray) -> None:
 
 def with_occluders(scene, boxes, c: Conditions):
     """``scene`` with the occluder boxes appended (plain pillars, planked boxes; they cast shadows)."""
-    from .render import PLAIN, PLANKS, Scene
+    from .scene import PLAIN, PLANKS, Scene
     if not boxes:
         return scene
     add = np.array([[lo, hi] for _, lo, hi in boxes], dtype=np.float64)

@@ -20,30 +20,25 @@ import time
 from dataclasses import replace
 from pathlib import Path
 
-import cv2
 import numpy as np
 
-from ..errors import InputError, RunError
+from ..errors import InputError
 from ..io import atomic_path
 from ..take import (RIG_FILE, TRUTH_FILE, Take, Truth, calibration_paths, plate_path, read_take, read_truth,
                     read_video, rig_document, video_path, write_truth)
 from ..take.truth import BODY_FIELDS, FORMAT
 from ..vision.calibration import camera_mapping, write_camera
-from ..vision.camera import Camera
-from .actor import Solids
 from .conditions import CLEARANCE_MM
 from .render import Studio
-from .settings import ClothingSettings
 from .rig import Rig
+from .settings import ClothingSettings
+from .solids import Solids
+from .video import STORE_CODEC, _video_out, contact_sheet, write_image
 
 __all__ = ["write_take", "render_take", "load_take_folder", "StudioTake", "Truth", "read_truth", "write_truth",
            "read_video", "RIG_FILE", "TRUTH_FILE", "SHEET_FILE", "FORMAT", "BODY_FIELDS"]
 
 SHEET_FILE = "contact_sheet.png"
-SHEET_SCALE = 0.5          # contact-sheet tiles are the images at this scale
-SHEET_COLUMNS = 4
-#: the lossless codec a take is stored in after the conditions' lossy codec
-STORE_CODEC = "FFV1"
 #: clothes of a distractor (unlike the default actor's blue shirt and dark trousers)
 DISTRACTOR_CLOTHING = ClothingSettings(shirt=(0.62, 0.18, 0.14), trousers=(0.58, 0.55, 0.48), sleeves="long")
 
@@ -54,108 +49,6 @@ StudioTake = Take
 # ----------------------------------------------------------------------------------------------
 # writing
 # ----------------------------------------------------------------------------------------------
-
-class _VideoOut:
-    """An atomic video writer: frames go to a temporary .avi renamed on success."""
-
-    def __init__(self, stack: contextlib.ExitStack, path: Path, camera: Camera, fps: float, codec: str):
-        tmp = stack.enter_context(atomic_path(path))
-        self.writer = cv2.VideoWriter(str(tmp), cv2.VideoWriter_fourcc(*codec), float(fps),
-                                      (camera.width, camera.height), not camera.grey)
-        if not self.writer.isOpened():
-            raise RunError(f"{path}: OpenCV cannot write {codec} video here; choose another studio.codec")
-        stack.callback(self.writer.release)
-        self.count = 0
-
-    def write(self, img: np.ndarray) -> None:
-        self.writer.write(img)
-        self.count += 1
-
-    def finish(self) -> None:
-        """Nothing to flush (the stack releases the writer)."""
-
-
-class _LossyOut:
-    """A video through the conditions' codec (MJPG at a JPEG quality, or mp4v), stored losslessly (FFV1).
-
-    MJPG frames go through the JPEG codec one by one; mp4v frames are kept and sent through the
-    mp4v writer and reader in :meth:`finish`. ``psnr`` is that of frame ``probe`` after the codec.
-    """
-
-    def __init__(self, stack, path: Path, camera: Camera, fps: float, cond, probe: int = 0):
-        self.out = _VideoOut(stack, path, camera, fps, STORE_CODEC)
-        self.cond, self.fps, self.probe = cond, fps, probe
-        self.held: list[np.ndarray] = []
-        self.psnr = float("nan")
-        self.decoded = None            # frame ``probe`` after the codec
-        self.count = 0
-
-    def write(self, img: np.ndarray) -> None:
-        from .conditions import jpeg_round_trip, psnr
-        if self.cond.video_codec == "MJPG":
-            dec = jpeg_round_trip(img, self.cond.jpeg_quality)
-            if self.count == self.probe:
-                self.psnr, self.decoded = psnr(img, dec), dec
-            self.out.write(dec)
-        else:
-            self.held.append(img)
-        self.count += 1
-
-    def finish(self) -> None:
-        from .conditions import mp4v_round_trip, psnr
-        if self.held:
-            dec = mp4v_round_trip(self.held, self.fps)
-            k = min(self.probe, len(dec) - 1)
-            self.psnr, self.decoded = psnr(self.held[k], dec[k]), dec[k]
-            for im in dec:
-                self.out.write(im)
-            self.held = []
-
-
-def _video_out(stack, path: Path, camera: Camera, fps: float, codec: str, cond, probe: int = 0):
-    """The writer of one video: the plain one, or :class:`_LossyOut` when the conditions name a codec."""
-    if cond is None or cond.video_codec == "none":
-        return _VideoOut(stack, path, camera, fps, codec)
-    return _LossyOut(stack, path, camera, fps, cond, probe)
-
-
-def _label(img: np.ndarray, text: str, org, scale=0.5) -> None:
-    cv2.putText(img, text, org, cv2.FONT_HERSHEY_SIMPLEX, scale, (0, 0, 0), 3, cv2.LINE_AA)
-    cv2.putText(img, text, org, cv2.FONT_HERSHEY_SIMPLEX, scale, (255, 255, 255), 1, cv2.LINE_AA)
-
-
-def contact_sheet(images, names, frame: int, info: tuple[str, ...] = (), scale: float = SHEET_SCALE,
-                  columns: int = SHEET_COLUMNS) -> np.ndarray:
-    """All views of one frame tiled ``columns`` wide at ``scale``, each labelled; a last tile lists ``info``."""
-    tiles = []
-    for img, name in zip(images, names):
-        im = cv2.cvtColor(img, cv2.COLOR_GRAY2BGR) if img.ndim == 2 else img
-        im = cv2.resize(im, (int(round(im.shape[1] * scale)), int(round(im.shape[0] * scale))),
-                        interpolation=cv2.INTER_AREA)
-        _label(im, f"{name}  frame {frame}", (6, 18))
-        tiles.append(im)
-    th = max(t.shape[0] for t in tiles)
-    tw = max(t.shape[1] for t in tiles)
-    if info:
-        card = np.full((th, tw, 3), 40, dtype=np.uint8)
-        step = min(20, (th - 12) // len(info))            # more lines than fit at 20 px: closer lines
-        for k, line in enumerate(info):
-            _label(card, line, (8, (22 if step == 20 else 16) + step * k), 0.45 if step >= 16 else 0.38)
-        tiles.append(card)
-    cols = min(columns, len(tiles))
-    rows = -(-len(tiles) // cols)
-    sheet = np.zeros((rows * th, cols * tw, 3), dtype=np.uint8)
-    for k, t in enumerate(tiles):
-        r, c = divmod(k, cols)
-        sheet[r * th:r * th + t.shape[0], c * tw:c * tw + t.shape[1]] = t
-    return sheet
-
-
-def write_image(path, img: np.ndarray) -> None:
-    """Write a PNG atomically."""
-    with atomic_path(path) as tmp:
-        if not cv2.imwrite(str(tmp), img, [cv2.IMWRITE_PNG_COMPRESSION, 9]):
-            raise RunError(f"{path}: cannot write the image")
 
 
 def visible_frames(studio: Studio, solids: Solids) -> np.ndarray:
@@ -180,7 +73,7 @@ def write_take(out, rig: Rig, settings, solids: Solids, truth: Truth, progress=N
     records the conditions, the drawn errors and offsets, the codec's PSNR and the occluded share.
     ``distractor``: a second actor's solids (same frames), rendered but never in the truth or masks.
     """
-    from .actor import concat
+    from .solids import concat
     from .conditions import check_clear, given_cameras, is_clean, record, scaled_body
     out = Path(out)
     if solids.n_frames != truth.n_frames:
@@ -368,7 +261,8 @@ def distractor_solids(cond, fps: float, n_frames: int) -> Solids | None:
     if cond.distractor is None:
         return None
     from ..motion.skeleton import read_mocap, resample
-    from .actor import actor_from_clip, translated
+    from .actor import actor_from_clip
+    from .solids import translated
     clip = resample(read_mocap(cond.distractor), fps)
     start = int(cond.distractor_start)
     if start >= clip.n_frames:
@@ -413,7 +307,8 @@ def render_take(cfg, out=None, progress=None, frames: int | None = None) -> Take
     """
     from ..motion.join import join_spec_clips
     from ..motion.retarget import retarget
-    from .actor import actor_from_clip, translated
+    from .actor import actor_from_clip
+    from .solids import translated
     from .rig import VOLUME_TARGET
     st = cfg.studio
     joins = tuple(getattr(cfg.data, "join", ()) or ())
@@ -451,7 +346,7 @@ def render_take(cfg, out=None, progress=None, frames: int | None = None) -> Take
                   body=ret.body, joint_names=tuple(sub.skeleton.names), joint_positions=P, source=source,
                   seed=int(st.seed), frame_start=start, residual_mm=float(ret.residual_mm), label=label,
                   segments=tuple(segments), synthetic=synthetic)
-    from .actor import inflated
+    from .solids import inflated
     from .conditions import resolve
     cond = resolve(st)
     solids = inflated(actor_from_clip(sub, st.clothing), cond.clothing_margin_mm)
