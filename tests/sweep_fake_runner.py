@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import json
 import os
+import signal
 import time
 from pathlib import Path
 
@@ -81,6 +82,7 @@ def run_job(cfg, job: Job, threads: int = 0, progress=None) -> Path:
         h.attrs["openblas"] = os.environ.get("OPENBLAS_NUM_THREADS", "")
         h.attrs["omp"] = os.environ.get("OMP_NUM_THREADS", "")
         h.attrs["numba_env"] = os.environ.get("NUMBA_NUM_THREADS", "")
+        h.attrs["sigint_ignored"] = signal.getsignal(signal.SIGINT) is signal.SIG_IGN
         h.attrs["progress"] = "none" if progress is None else getattr(progress, "__name__", "?")
     return path
 

@@ -282,6 +282,36 @@ def _real_pipeline_config() -> Path:
     return tiny
 
 
+def test_workers_ignore_sigint_so_ctrl_c_while_they_start_prints_no_traceback(fake):
+    """A terminal's Ctrl-C reaches the whole process group: the workers start with SIGINT ignored."""
+    cfg, out = fake
+    sweep.run_sweep(cfg, workers=2, jobs_only="*__s0", stream=io.StringIO())
+    assert [bool(attrs(p)["sigint_ignored"]) for p in job_files(out).values()] == [True, True]
+    assert signal.getsignal(signal.SIGINT) is signal.default_int_handler     # this process: unchanged
+    for p in job_files(out).values():
+        p.unlink()
+    code = ("import sys; import sweep_fake_runner; from fasttrack.experiment import sweep\n"
+            "sweep.RUNNER = sweep_fake_runner.RUNNER\n"
+            f"from fasttrack import cli; sys.exit(cli.main(['sweep', {str(cfg)!r}, '--workers', '2']))")
+    proc = subprocess.Popen([sys.executable, "-c", code], stderr=subprocess.PIPE, text=True,
+                            start_new_session=True,
+                            preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
+    try:
+        lines = []
+        for line in proc.stderr:                  # the line printed just before the workers spawn
+            lines.append(line)
+            if " to run on " in line:
+                break
+        time.sleep(0.2)                           # the workers' interpreters are starting
+        os.killpg(proc.pid, signal.SIGINT)        # as a terminal does: every process of the group
+        err = "".join(lines) + proc.communicate(timeout=120)[1]
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+    assert proc.returncode == 130 and "Traceback" not in err and "KeyboardInterrupt" not in err, err
+    assert "sweep: interrupted with" in err
+
+
 def test_miniature_real_sweep_resumes_only_the_deleted_job(tmp_path):
     """The real runner on configs/tiny.yaml: two methods × two seeds, a few frames, 2 workers."""
     from fasttrack.config import load_config

@@ -43,7 +43,9 @@ import fnmatch
 import glob
 import os
 import re
+import signal
 import sys
+import threading
 import time
 import traceback
 from dataclasses import dataclass, field
@@ -266,7 +268,46 @@ def _pinned_loky_backend():
             env["NUMBA_NUM_THREADS"] = str(self.inner_max_num_threads or 1)
             return env
 
+        def configure(self, *args, **kwargs):
+            n_jobs = _sigint_blocked(super().configure)(*args, **kwargs)  # the executor may spawn here
+            executor = getattr(self, "_workers", None)
+            spawn = getattr(executor, "_adjust_process_count", None)
+            if spawn is not None and not getattr(spawn, "sigint_blocked", False):
+                executor._adjust_process_count = _sigint_blocked(spawn)
+            self.executor = executor
+            return n_jobs
+
+        def shutdown(self):
+            """Stop the workers now, not at interpreter exit (where a Ctrl-C prints a traceback)."""
+            executor = getattr(self, "executor", None)
+            if executor is not None:
+                executor.shutdown(wait=True)
+
     return PinnedLokyBackend()
+
+
+def _sigint_blocked(spawn: Callable) -> Callable:
+    """``spawn`` run with SIGINT ignored, so the worker processes it starts inherit the ignore.
+
+    A terminal's Ctrl-C goes to the whole process group, and a worker interrupted while its
+    interpreter starts prints a traceback. An ignored signal stays ignored across fork and exec
+    (and Python then installs no handler), so the workers never see SIGINT: this process gets it,
+    stops the pool and says what is on disk. (A signal *mask* would not do: the multiprocessing
+    resource tracker unblocks SIGINT while a worker is launched.) Python sets handlers in the main
+    thread only; a worker the pool respawns from another thread starts unprotected. A Ctrl-C in
+    the milliseconds of a spawn is dropped; the next one stops the sweep.
+    """
+    def blocked(*args, **kwargs):
+        if threading.current_thread() is not threading.main_thread():
+            return spawn(*args, **kwargs)
+        old = signal.signal(signal.SIGINT, signal.SIG_IGN)
+        try:
+            return spawn(*args, **kwargs)
+        finally:
+            signal.signal(signal.SIGINT, old)
+
+    blocked.sigint_blocked = True
+    return blocked
 
 
 def default_workers(threads_per_worker: int = 1) -> int:
@@ -376,8 +417,10 @@ def _execute(todo, config, overrides, runner, threads, backend, scheduler, n_wor
         if backend == "loky":
             n = min(n_workers, len(todo))
             # n == 1 runs in this process (joblib's sequential backend): leave its environment alone
-            with parallel_config(backend=_pinned_loky_backend(), inner_max_num_threads=threads):
+            pool = _pinned_loky_backend()
+            with parallel_config(backend=pool, inner_max_num_threads=threads):
                 consume(Parallel(n_jobs=n, batch_size=1, return_as="generator_unordered")(tasks(n == 1)))
+            pool.shutdown()
         else:
             with _dask_client(scheduler, n_workers) as client:
                 if sum(client.ncores().values()) > 1:
