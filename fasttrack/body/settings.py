@@ -1,7 +1,7 @@
 """Settings of ``tracker.body``: the tracked subject's body from a height and optional limb lengths,
 or estimated from the first frames of the video (fasttrack.tracking.body_fit).
 
-``tracker.body`` (a mapping; absent: the take's own body, else ``tracker.body_height``)::
+``tracker.body`` (a mapping; absent: the take's own body, else estimated, or ``tracker.body_height``)::
 
     tracker:
       body: {height: 1720, thigh: 430, shin: 420}   # mm; any key of LENGTH_TABLE
@@ -138,12 +138,12 @@ def body_choice(tracker, own_body: BodyShape | None) -> tuple[BodyShape, bool]:
     Not estimated: the body given in ``tracker.body`` (height and lengths), else the take's own,
     else one of ``tracker.body_height`` (default 1750 mm).
     """
-    explicit = getattr(tracker, "body", None)
+    explicit = getattr(tracker, "body", None) or BodySettings()
     b = body_settings(tracker)
     est = estimates_body(tracker, own_body is not None)
     if est:
         return b.build(), True
-    if explicit is not None and explicit.given():
+    if explicit.given():
         return b.build(), False
     if own_body is not None:
         return own_body, False

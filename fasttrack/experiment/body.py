@@ -15,7 +15,7 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import InputError
-from ..body.settings import body_choice, body_settings, estimates_body
+from ..body.settings import BodySettings, body_choice, body_settings, estimates_body
 from ..io import atomic_path
 from .artefacts import log, observations_path, stamp, stamped_dict
 from .digests import Digests
@@ -33,9 +33,10 @@ def _own_body_expected(cfg) -> bool:
 
 
 def body_stamp_part(cfg):
-    """The job-stamp part of an estimated body the config does not spell out (``tracker.body`` absent),
+    """The job-stamp part of an estimated body the config does not spell out (``tracker.body`` at its
+    defaults: the tracker part of the stamp leaves it out then),
     else None (then nothing is added and stamps stay as they were)."""
-    if getattr(cfg.tracker, "body", None) is not None or not estimates_body(cfg.tracker, _own_body_expected(cfg)):
+    if cfg.tracker.body != BodySettings() or not estimates_body(cfg.tracker, _own_body_expected(cfg)):
         return None
     return {"body_fit": stamped_dict(body_settings(cfg.tracker).fit), "fit_version": FIT_VERSION}
 

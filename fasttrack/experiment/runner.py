@@ -75,6 +75,18 @@ def make_dynamics(cfg, method: MethodSpec, models: tuple):
                          fallback_share=share, fallback_std=cfg.tracker.diffusion.std())
 
 
+def relative_root_dynamics(cfg, method: MethodSpec, dyn, body):
+    """``dyn`` with the root height relative to the standing height (``tracker.root_height: relative``:
+    fasttrack.tracking.root_height), the training subjects' from ``data.train``."""
+    from ..motion.datasets import train_sequences
+    from ..tracking.root_height import RootHeightShift, root_offset, training_standing_height
+    if not cfg.data.train:
+        raise InputError(f"{cfg.name}: tracker.root_height: relative needs the training subjects' height, from "
+                         f"data.train (method {method.name} reads a model_file); list its training takes in "
+                         f"data.train or set root_height: absolute")
+    return RootHeightShift(dyn, root_offset(body, training_standing_height(train_sequences(cfg.data))))
+
+
 class Stopwatch:
     """Wall seconds per stage, accumulated around the calls a filter makes into what it is given.
 
@@ -193,6 +205,8 @@ def track(cfg, method: MethodSpec, models: tuple, observations: StoredObservatio
     """
     watch = Stopwatch()
     dyn = make_dynamics(cfg, method, models)
+    if method.dynamics == "model" and cfg.tracker.root_height == "relative":
+        dyn = relative_root_dynamics(cfg, method, dyn, body)
     K = int(getattr(dyn, "components", 1))
     tracker = cfg.tracker if method.filter is None else dataclasses.replace(cfg.tracker, filter=method.filter)
     filt = make_filter(tracker, watch.dynamics(dyn))

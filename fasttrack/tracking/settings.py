@@ -164,7 +164,10 @@ class TrackerSettings:
     #: given (null): estimated from the video (``body.estimate: auto``), else 1750 mm
     body_height: Optional[float] = bounded(None, gt=0)
     #: the body from a height and limb lengths, or estimated from the video (fasttrack.body.settings)
-    body: Optional[BodySettings] = None
+    body: BodySettings = BodySettings()
+    #: a learned prior's root height: "absolute" (mm, the paper's) or "relative" to the body's
+    #: standing height (fasttrack.tracking.root_height)
+    root_height: Literal["absolute", "relative"] = "absolute"
     #: stop a job after this many consecutive frames where every weight was zero (the person is
     #: lost; fasttrack.experiment.runner); 0: never stop
     stop_lost: int = bounded(0, ge=0)
@@ -173,7 +176,7 @@ class TrackerSettings:
 
     #: later additions, left out of artefact stamps at their defaults (fasttrack.experiment.artefacts)
     STAMP_OMIT_AT_DEFAULT: ClassVar[tuple[str, ...]] = ("init", "body_height", "prior_fallback", "stop_lost",
-                                                          "lost", "body")
+                                                          "lost", "body", "root_height")
 
     def __post_init__(self):
         for key in ("methods", "cameras"):
