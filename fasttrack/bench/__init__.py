@@ -110,3 +110,35 @@ def probe_line(when: str) -> str:
     return (f"parallel probe ({when}): {n} threads run pure-compute loops {lat:.2f}x (latency-bound) and "
             f"{thr:.2f}x (throughput-bound) faster than one (about {n}x on idle cores; less: other work holds "
             f"a core, or shares it — the throughput figure — and the parallel figures are slower)")
+
+
+#: the competing process of ``fasttrack bench --load``: one CPU-bound Python loop
+LOAD_CODE = "while True:\n    pass\n"
+
+
+class CompetingLoad:
+    """``with CompetingLoad():`` — one CPU-bound process (a Python busy loop) runs beside the block,
+    as another user's job on the same cores would; it is stopped when the block ends."""
+
+    def __init__(self, processes: int = 1):
+        self.processes = int(processes)
+        self.procs: list = []
+
+    def __enter__(self):
+        import subprocess
+        import sys
+        self.procs = [subprocess.Popen([sys.executable, "-c", LOAD_CODE]) for _ in range(self.processes)]
+        time.sleep(0.2)                                   # let it start and take its share
+        return self
+
+    def __exit__(self, *exc):
+        for p in self.procs:
+            p.kill()
+        for p in self.procs:
+            p.wait()
+        self.procs = []
+        return False
+
+    @property
+    def pids(self) -> list[int]:
+        return [p.pid for p in self.procs]

@@ -21,6 +21,7 @@ import numba
 import numpy as np
 
 from . import cpu_one_thread, median_seconds
+from .._jit import threading_line
 from ..models import kernels as kn, naive, train as tr
 from ..models.params import init_params
 from ..models.predict import predict_keys
@@ -114,7 +115,4 @@ def run(args) -> None:
               f"{t['float32_cpu1'] * 1e3:>11.1f} {t['naive'] * 1e3:>8.0f} {t['naive'] / t['float64']:>10.0f} "
               f"{t['naive'] / t['float32']:>10.0f} {t['float64'] / t['float32']:>8.2f} {t['same']:>6.3f} "
               f"{t['dx_same']:>10.1e} {t['dx_all']:>9.2g}", flush=True)
-    print(f"\n# load average {os.getloadavg()[0]:.1f}; numba threading layer: {numba.threading_layer()}, "
-          f"OMP_WAIT_POLICY={os.environ.get('OMP_WAIT_POLICY', 'unset')} (on a loaded machine the omp layer's "
-          f"spinning workers lose their CPU share and wake late for every parallel region; "
-          f"OMP_WAIT_POLICY=PASSIVE or NUMBA_THREADING_LAYER=workqueue avoids most of it)")
+    print(f"\n# load average {os.getloadavg()[0]:.1f}; {threading_line()}")
