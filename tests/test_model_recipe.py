@@ -92,7 +92,8 @@ def test_config_show_prints_every_model_methods_resolved_recipe(tmp_path, capsys
                                        "skeleton": str(root / "data/mocap/cmu/amc/35/35.asf")}]},
         "model": {"epochs": 500},
         "methods": [{"name": "b", "dynamics": "baseline"},
-                    {"name": "t", "dynamics": "model", "model": {"recipe": "taylor"}, "tau": 100.0}]}))
+                    {"name": "t", "dynamics": "model", "model": {"recipe": "taylor"}, "tau": 100.0,
+                     "tempered": 0.1}]}))
     assert cli.main(["config", "show", str(cfg)]) == 0
     text = capsys.readouterr().out
     shown = yaml.safe_load(text.split("resolved_models:", 1)[1].replace("\n  ", "\n"))
@@ -100,4 +101,16 @@ def test_config_show_prints_every_model_methods_resolved_recipe(tmp_path, capsys
     assert "b" not in shown
     for k, v in TAYLOR.items():
         assert t[k] == (500 if k == "epochs" else v), k          # the config's own epochs win
-    assert t["tracking"] == {"gibbs_steps": 100, "tau": 100.0, "fallback": 0.0}
+    assert t["tracking"] == {"gibbs_steps": 100, "tau": 100.0, "fallback": 0.0, "tempered": 0.1,
+                             "tempered_tau": 100.0}
+
+
+def test_a_bad_tempered_share_is_a_one_line_error(tmp_path):
+    import yaml
+    from fasttrack.config import load_config
+    from fasttrack.errors import InputError
+    cfg = tmp_path / "c.yaml"
+    cfg.write_text(yaml.safe_dump({"name": "c", "output": str(tmp_path / "out"),
+                                   "methods": [{"name": "t", "dynamics": "model", "tempered": 1.5}]}))
+    with pytest.raises(InputError, match=r"c\.yaml: methods.*tempered must lie in \[0, 1\]"):
+        load_config(cfg)

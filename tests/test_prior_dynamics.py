@@ -110,3 +110,50 @@ def test_fallback_share_is_checked():
         PriorDynamics(m, np.zeros(40), fallback_share=1.5, fallback_std=np.ones(40))
     with pytest.raises(ValueError, match="fallback_std"):
         PriorDynamics(m, np.zeros(40), fallback_share=0.5)
+
+
+def test_tempered_share_predicts_its_particles_at_the_tempered_temperature():
+    """share 0 is the plain prediction (nothing drawn); share 1 is the plain prediction at τ_r on the
+    same numbers; in between, the tempered rows are exactly τ_r's prediction of those rows (the
+    rows draw after the pick) and a CRBM ignores the option."""
+    m = model(1, K=3)
+    std = np.full(40, 0.01)
+    s0 = PriorDynamics(m, std).init(walk(3), 300, np.random.default_rng(0))
+    plain = PriorDynamics(m, std, gibbs_steps=3, tau=1.0)
+    hot = PriorDynamics(m, std, gibbs_steps=3, tau=50.0)
+    a = plain.propagate(s0, np.random.default_rng(5))
+    b = PriorDynamics(m, std, gibbs_steps=3, tau=1.0, tempered_share=0.0).propagate(s0, np.random.default_rng(5))
+    np.testing.assert_array_equal(a["poses"], b["poses"])
+    h = plain.history(m, s0["poses"], s0["past"])
+    half = PriorDynamics(m, std, gibbs_steps=3, tau=1.0, tempered_share=0.4, tempered_tau=50.0)
+    rng = np.random.default_rng(7)
+    z, comp = half.predict(m, h, rng)
+    ref = np.random.default_rng(7)
+    picked = ref.random(len(h)) < 0.4
+    assert 0.3 < picked.mean() < 0.5
+    z_cold, c_cold = m.predict(np.ascontiguousarray(h[~picked]), 3, 1.0, ref)
+    z_hot, c_hot = m.predict(np.ascontiguousarray(h[picked]), 3, 50.0, ref)
+    np.testing.assert_array_equal(z[~picked], z_cold)
+    np.testing.assert_array_equal(z[picked], z_hot)
+    np.testing.assert_array_equal(comp[picked], c_hot)
+    np.testing.assert_array_equal(comp[~picked], c_cold)
+    # every particle tempered: the τ_r prediction of all rows, after the (all-true) pick
+    rng1 = np.random.default_rng(9)
+    z1, _ = PriorDynamics(m, std, gibbs_steps=3, tau=1.0, tempered_share=1.0, tempered_tau=50.0).predict(m, h, rng1)
+    ref1 = np.random.default_rng(9)
+    ref1.random(len(h))
+    np.testing.assert_array_equal(z1, hot.predict(m, h, ref1)[0])
+    # a CRBM has nothing to switch: the option draws nothing and changes nothing
+    crbm = model(1, K=1)
+    c1 = PriorDynamics(crbm, std, gibbs_steps=3).propagate(s0, np.random.default_rng(5))
+    c2 = PriorDynamics(crbm, std, gibbs_steps=3, tempered_share=0.5).propagate(s0, np.random.default_rng(5))
+    np.testing.assert_array_equal(c1["poses"], c2["poses"])
+
+
+def test_tempered_share_is_checked():
+    import pytest
+    m = model(1)
+    with pytest.raises(ValueError, match="tempered_share"):
+        PriorDynamics(m, np.zeros(40), tempered_share=-0.1)
+    with pytest.raises(ValueError, match="tempered_tau"):
+        PriorDynamics(m, np.zeros(40), tempered_tau=0.0)

@@ -18,7 +18,7 @@ def add_arguments(p):
 
 def resolved_models(cfg) -> str:
     """Every model method's ModelSettings after its overrides and its ``recipe``, and how the tracker
-    samples it (G, τ_test, Baseline share: the method's values or the tracker's), as YAML text."""
+    samples it (G, τ_test, Baseline share, tempered share and its τ: the method's values or the tracker's), as YAML text."""
     import yaml
     from ..config import to_dict
     from ..experiment.artefacts import model_settings
@@ -29,7 +29,8 @@ def resolved_models(cfg) -> str:
         d = to_dict(model_settings(cfg, m))
         d["tracking"] = {"gibbs_steps": m.gibbs_steps if m.gibbs_steps is not None else cfg.tracker.gibbs_steps,
                          "tau": m.tau if m.tau is not None else cfg.tracker.tau,
-                         "fallback": m.fallback if m.fallback is not None else cfg.tracker.prior_fallback}
+                         "fallback": m.fallback if m.fallback is not None else cfg.tracker.prior_fallback,
+                         "tempered": m.tempered, "tempered_tau": m.tempered_tau}
         out[m.name] = d
     if not out:
         return ""

@@ -72,7 +72,8 @@ def make_dynamics(cfg, method: MethodSpec, models: tuple):
     tau = method.tau if method.tau is not None else cfg.tracker.tau
     share = method.fallback if method.fallback is not None else cfg.tracker.prior_fallback
     return PriorDynamics(model, cfg.tracker.prior_diffusion.std(), G, tau, low,
-                         fallback_share=share, fallback_std=cfg.tracker.diffusion.std())
+                         fallback_share=share, fallback_std=cfg.tracker.diffusion.std(),
+                         tempered_share=method.tempered, tempered_tau=method.tempered_tau)
 
 
 def relative_root_dynamics(cfg, method: MethodSpec, dyn, body):

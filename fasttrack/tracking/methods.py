@@ -9,7 +9,8 @@ A config lists the methods to compare under ``methods:``::
 
 ``tau`` and ``gibbs_steps`` override the tracker's test-time temperature and Gibbs steps for
 this method's prior (e.g. an imCRBM tracked at its learning temperature); ``fallback`` its share of
-Baseline moves in the proposal (fasttrack.tracking.prior_dynamics). ``model`` holds overrides of the config's ``model:`` section for this method's
+Baseline moves in the proposal and ``tempered`` its share predicted at ``tempered_tau``
+(both departures from the paper, fasttrack.tracking.prior_dynamics). ``model`` holds overrides of the config's ``model:`` section for this method's
 prior; ``model_file`` points to an already trained ``model.h5`` instead.
 The same observations, particles and likelihood are used for every method.
 """
@@ -30,9 +31,11 @@ class MethodSpec:
     tau: Optional[float] = None          # test-time component temperature; None: tracker.tau
     gibbs_steps: Optional[int] = None    # G; None: tracker.gibbs_steps
     fallback: Optional[float] = None     # Baseline share of the prior's proposal; None: tracker.prior_fallback
+    tempered: float = 0.0                # share of particles predicted at tempered_tau (mixtures; departure)
+    tempered_tau: float = 100.0          # their temperature (the learning temperature)
 
     #: later additions, left out of artefact stamps at their defaults (fasttrack.experiment.artefacts)
-    STAMP_OMIT_AT_DEFAULT: ClassVar[tuple[str, ...]] = ("fallback",)
+    STAMP_OMIT_AT_DEFAULT: ClassVar[tuple[str, ...]] = ("fallback", "tempered", "tempered_tau")
 
     def __post_init__(self):
         if not self.name.replace("_", "").replace("-", "").isalnum():
@@ -43,6 +46,10 @@ class MethodSpec:
             raise ValueError(f"method {self.name!r}: gibbs_steps must be >= 1, got {self.gibbs_steps}")
         if self.fallback is not None and not 0.0 <= self.fallback <= 1.0:
             raise ValueError(f"method {self.name!r}: fallback must lie in [0, 1], got {self.fallback}")
+        if not 0.0 <= self.tempered <= 1.0:
+            raise ValueError(f"method {self.name!r}: tempered must lie in [0, 1], got {self.tempered}")
+        if not self.tempered_tau > 0:
+            raise ValueError(f"method {self.name!r}: tempered_tau must be > 0, got {self.tempered_tau}")
         if self.dynamics == "baseline" and (self.model or self.model_file):
             raise ValueError(f"method {self.name!r}: a baseline method takes no model or model_file")
 

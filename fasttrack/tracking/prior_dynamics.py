@@ -25,6 +25,15 @@ mixture (1 − s)·p_prior + s·p_baseline, so particles survive where the motio
 component of the prior (a broad fallback; docs/RESULTS.md measures it). The draws for it come after
 the prior's, so s = 0 draws nothing and leaves the prior's numbers as they were.
 
+Tempered share (an option beyond the paper, off by default; for mixtures): with ``tempered_share``
+r > 0 every particle is, independently with probability r, predicted at the temperature
+``tempered_tau`` τ_r instead of τ_test — its component redrawn from p(q=k | x, h) ∝ exp(−F_k/τ_r) —
+and the rest at τ_test. The proposal is (1 − r)·p_τ + r·p_τr: most particles keep the sharp
+prediction of τ_test = 1 while a few explore the other components, where free-energy margins of
+hundreds of nats leave the τ = 1 posterior one-hot (docs/RESULTS.md, the imCRBM study). The draw
+deciding which particles are tempered comes first, then the two groups' predictions in that order;
+r = 0 draws nothing.
+
 Start-up: the tracker is initialised from the first ground-truth frames (paper
 §6 "Initialization": two frames give one velocity). While fewer than N past
 poses are known, the step uses the *lower-order* model given (grown with a
@@ -49,13 +58,21 @@ class PriorDynamics:
     ``model`` is a fasttrack.models MotionModel; ``lower`` an optional lower-order model used
     while the history is short; ``std`` the (40,) diffusion σ added to the decoded pose;
     ``gibbs_steps`` G and ``tau`` the test-time temperature of the prediction kernel;
-    ``fallback_share`` s and ``fallback_std`` σ_b (40,) the Baseline share of the proposal.
+    ``fallback_share`` s and ``fallback_std`` σ_b (40,) the Baseline share of the proposal;
+    ``tempered_share`` r and ``tempered_tau`` τ_r the share predicted at τ_r (mixtures only).
     """
 
     def __init__(self, model, std, gibbs_steps: int = 100, tau: float = 1.0, lower=None,
-                 fallback_share: float = 0.0, fallback_std=None):
+                 fallback_share: float = 0.0, fallback_std=None, tempered_share: float = 0.0,
+                 tempered_tau: float = 100.0):
         if not 0.0 <= float(fallback_share) <= 1.0:
             raise ValueError(f"fallback_share must lie in [0, 1], got {fallback_share}")
+        if not 0.0 <= float(tempered_share) <= 1.0:
+            raise ValueError(f"tempered_share must lie in [0, 1], got {tempered_share}")
+        if not float(tempered_tau) > 0:
+            raise ValueError(f"tempered_tau must be > 0, got {tempered_tau}")
+        self.tempered_share = float(tempered_share)
+        self.tempered_tau = float(tempered_tau)
         if fallback_share > 0 and fallback_std is None:
             raise ValueError("fallback_share > 0 needs fallback_std (the Baseline's diffusion σ)")
         self.fallback_share = float(fallback_share)
@@ -96,7 +113,7 @@ class PriorDynamics:
         if self.lower is not None and int(known.min()) < self.order:
             model = self.lower
         h = self.history(model, poses, past)
-        z, comp = model.predict(h, self.G, self.tau, rng)
+        z, comp = self.predict(model, h, rng)
         v = model.normalizer.decode(z)
         new = step_from_invariant(v, poses)
         new = gaussian_diffusion(new, self.std, rng)
@@ -108,6 +125,22 @@ class PriorDynamics:
                 new[pick] = gaussian_diffusion(poses[pick], self.fallback_std, rng)
                 comp[pick] = np.asarray(state["component"], dtype=np.int64)[pick]
         return {"poses": new, "past": new_past, "known": known + 1, "component": comp}
+
+    def predict(self, model, h: np.ndarray, rng) -> tuple[np.ndarray, np.ndarray]:
+        """z (P, D), components (P,): at τ_test, or with the tempered share at τ_r (module docstring)."""
+        if self.tempered_share <= 0 or int(model.components) < 2:
+            return model.predict(h, self.G, self.tau, rng)
+        hot = rng.random(len(h)) < self.tempered_share
+        z = comp = None
+        for rows, tau in ((np.flatnonzero(~hot), self.tau), (np.flatnonzero(hot), self.tempered_tau)):
+            if rows.size == 0:
+                continue
+            zr, cr = model.predict(np.ascontiguousarray(h[rows]), self.G, tau, rng)
+            if z is None:
+                z = np.empty((len(h),) + zr.shape[1:], dtype=zr.dtype)
+                comp = np.empty(len(h), dtype=np.asarray(cr).dtype)
+            z[rows], comp[rows] = zr, cr
+        return z, comp
 
     def diffuse(self, state: Mapping[str, np.ndarray], scale: float, rng) -> dict:
         out = dict(state)
