@@ -102,7 +102,7 @@ def body_lines(start: dict) -> list[str]:
     L = {k[len("body_length_"):]: float(v) for k, v in start.items() if k.startswith("body_length_")}
     frames = ", ".join(str(int(t)) for t in np.atleast_1d(start.get("body_frames", [])))
     rows = [["Stature (top of the head, standing)", f"{float(start['body_stature']):.0f} mm"],
-            ["Parameters", ", ".join(f"{k} {v:.3g}" for k, v in p.items())],
+            ["Parameters", ", ".join(f"{k} {v:.4g}" for k, v in p.items())],
             ["Lengths (mm)", ", ".join(f"{k} {v:.0f}" for k, v in L.items())],
             ["Log-likelihood per frame (first body)",
              f"{float(start['body_score']):.2f} ({float(start['body_first_score']):.2f})"],

@@ -32,7 +32,9 @@ Automatic start (``init: search``, :func:`search_start`), on the first F = ``sea
    diffusion runs forward over frames 1..F−1 and back to frame 0; its estimates of frames 0 and 1
    are the start (rows 0, 1), with the root's (x, y) and yaw replaced by a straight-line fit
    over the F backward estimates (the (x, y) slope: the travel v when decisive), so that the two
-   rows carry a smooth velocity for a learned prior.
+   rows carry a smooth velocity for a learned prior; with ``search.two_way`` the (x, y) line goes
+   through the mean of the forward and the backward estimates (each pass lags the walker, in
+   opposite directions).
 
 The body is the config's (``tracker.body_height`` for a take without ground truth); the search
 reports its start as a :class:`SearchResult` (heading, score, the opposite heading's score, what
@@ -355,32 +357,40 @@ def search_frame(obs, body, loglik, search, particles: int, rng, survival: float
 
 
 def refine_over_frames(pose0, observations, bind, frames, diffusion_std, layers: int, particles: int, rng,
-                       survival: float = 0.5, shrink: float = 0.5) -> np.ndarray:
+                       survival: float = 0.5, shrink: float = 0.5, forward: bool = False):
     """Step 6: estimates (F, 40) of ``frames`` (F ≥ 2) from an annealed Baseline filter run forward and back.
 
     ``bind(obs) -> loglik``; the forward pass starts at ``pose0`` on frames[0] and runs to frames[−1],
-    the backward pass runs from there to frames[0]; returned are the backward estimates, oldest first.
+    the backward pass runs from there to frames[0]; returned are the backward estimates, oldest first,
+    and with ``forward`` also the forward ones (F, 40; row 0 NaN: frame 0 is where it starts).
     """
     from .dynamics import BaselineDynamics
     from .filters import AnnealedPF
     filt = AnnealedPF(BaselineDynamics(diffusion_std), layers=layers, survival=survival, shrink=shrink)
     frames = [int(t) for t in frames]
     parts = filt.start(pose0, int(particles), rng)
+    fwd = [np.full(np.shape(pose0)[-1], np.nan)]
     for t in frames[1:]:
         parts, s = filt.step(parts, bind(observations[t]), rng)
+        fwd.append(s.estimate)
     back = []
     for t in frames[::-1]:
         parts, s = filt.step(parts, bind(observations[t]), rng)
         back.append(s.estimate)
+    if forward:
+        return np.array(back[::-1]), np.array(fwd)
     return np.array(back[::-1])
 
 
-def smooth_start(estimates: np.ndarray, n0: int = INIT_FRAMES, velocity=None) -> np.ndarray:
+def smooth_start(estimates: np.ndarray, n0: int = INIT_FRAMES, velocity=None, forward=None) -> np.ndarray:
     """The first n0 rows of ``estimates`` (F, 40), root (x, y) and yaw replaced by a line fit over all F rows.
 
     ``velocity`` (2,) mm per frame, when given, is the slope of the root's (x, y) line (the line
     passes through the estimates' mean position at their mean frame): the foreground's travel is a
-    direct measurement, while a Baseline filter lags behind a moving body.
+    direct measurement, while a Baseline filter lags behind a moving body. ``forward`` (F, 40), the
+    forward pass's estimates (NaN rows skipped), when given: the root's (x, y) line is fitted to the
+    mean of both passes where both are (the backward pass lags ahead of a walker, the forward one
+    behind it, by the same diffusion), else to the backward estimates.
     """
     E = np.asarray(estimates, dtype=np.float64)
     F = E.shape[0]
@@ -388,11 +398,20 @@ def smooth_start(estimates: np.ndarray, n0: int = INIT_FRAMES, velocity=None) ->
     if F < 2:
         return out
     t = np.arange(F, dtype=np.float64)
+    both = None
+    if forward is not None:
+        Fw = np.asarray(forward, dtype=np.float64)
+        both = np.flatnonzero(np.all(np.isfinite(Fw[:, :2]), axis=1))
+        if both.size < 2:
+            both = None
     for k in (0, 1, ROOT_YAW):
-        slope, icpt = np.polyfit(t, E[:, k], 1)
+        tk, ek = t, E[:, k]
+        if both is not None and k < 2:
+            tk, ek = t[both], 0.5 * (E[both, k] + Fw[both, k])
+        slope, icpt = np.polyfit(tk, ek, 1)
         if velocity is not None and k < 2:
             slope = float(velocity[k])
-            icpt = float(E[:, k].mean() - slope * t.mean())
+            icpt = float(ek.mean() - slope * tk.mean())
         out[:, k] = icpt + slope * t[:n0]
     return out
 
@@ -416,10 +435,12 @@ def search_start(observations, body, bind, search, particles: int, rng, diffusio
     if F < 2:
         return dataclasses.replace(res, start=int(start))
     sigma = search.joint_prior
-    est = refine_over_frames(res.poses[0], observations, lambda o: with_joint_prior(bind(o), sigma), window,
-                             diffusion_std, search.layers, particles, rng, survival, shrink)
+    est, fwd = refine_over_frames(res.poses[0], observations, lambda o: with_joint_prior(bind(o), sigma), window,
+                                  diffusion_std, search.layers, particles, rng, survival, shrink, forward=True)
     vel = res.travel if decisive_travel(res.travel, F, search.travel) else None
-    return dataclasses.replace(res, poses=smooth_start(est, velocity=vel), start=int(start), estimates=est)
+    two_way = fwd if getattr(search, "two_way", False) else None
+    return dataclasses.replace(res, poses=smooth_start(est, velocity=vel, forward=two_way), start=int(start),
+                               estimates=est)
 
 
 def search_initial_pose(obs, body, loglik, search, particles: int, rng, survival: float = 0.5,

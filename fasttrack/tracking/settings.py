@@ -97,7 +97,8 @@ class SearchSettings:
     tracker's particles, survival and shrink) with a Baseline diffusion of ``position`` mm /
     ``angle`` rad (yaw: at least half the heading spacing). The start faces along the travel
     when it is decisive (else the better fit), and its joint angles are refined by an annealed
-    Baseline filter forward over the ``frames`` frames and back (fasttrack.tracking.initial).
+    Baseline filter forward over the ``frames`` frames and back (fasttrack.tracking.initial);
+    ``two_way``: the start's root (x, y) from the mean of both passes (each lags the walker).
     """
     headings: int = bounded(12, ge=1, le=64)
     layers: int = bounded(5, ge=1)
@@ -107,6 +108,10 @@ class SearchSettings:
     frames: int = bounded(20, ge=1, doc="first frames for the travel and the refinement (1: frame 0 alone)")
     travel: float = bounded(100.0, ge=0, doc="mm over the frames that make the travel decide front/back (0: never)")
     joint_prior: float = bounded(0.0, ge=0, doc="rad, σ of the pull of every joint angle toward the rest pose (0: none)")
+    two_way: bool = False
+
+    #: later additions, left out of artefact stamps at their defaults (fasttrack.experiment.artefacts)
+    STAMP_OMIT_AT_DEFAULT: ClassVar[tuple[str, ...]] = ("two_way",)
 
 
 @dataclass(frozen=True)
