@@ -89,6 +89,24 @@ def pjit(*args, **kwargs):
     return njit(*args, **kwargs)
 
 
+class schedule:
+    """``with schedule(n):`` — the prange loops of the kernels called inside hand out their iterations
+    n at a time to whichever thread is free (dynamic scheduling) instead of one contiguous share per
+    thread, so that a thread slowed by another process on its core does not hold up the call. Kernels
+    whose iterations write disjoint outputs give the same results either way."""
+
+    def __init__(self, n: int):
+        self.n = int(n)
+
+    def __enter__(self):
+        self.prev = numba.set_parallel_chunksize(self.n)
+        return self
+
+    def __exit__(self, *exc):
+        numba.set_parallel_chunksize(self.prev)
+        return False
+
+
 def set_threads(n: int | None) -> None:
     """Set the Numba thread count (None or 0 leaves the default)."""
     if n:

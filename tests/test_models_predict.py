@@ -263,3 +263,24 @@ def test_genmix_options_do_not_depend_on_thread_count():
     finally:
         numba.set_num_threads(before)
     assert np.array_equal(outs[0][0], outs[1][0]) and np.array_equal(outs[0][1], outs[1][1])
+
+
+@pytest.mark.parametrize("precision", ["float64", "float32"])
+def test_predict_does_not_depend_on_the_schedule(precision, monkeypatch):
+    """Blocks handed out dynamically (any number at a time) or as one share per thread: same samples."""
+    import fasttrack.models.predict as pr
+    p, rng = random_model(3, 5, 12, 2, seed=8)
+    hist = rng.normal(size=(203, 10))
+    keys = rng.integers(0, 2 ** 64, size=203, dtype=np.uint64)
+    before = numba.get_num_threads()
+    outs = []
+    try:
+        numba.set_num_threads(TWO)
+        for n in (0, 1, 2, 7):
+            monkeypatch.setattr(pr, "SCHEDULE_BLOCKS", n)
+            outs.append(predict_keys(p, hist, 9, 1.0, keys, precision))
+            assert numba.get_parallel_chunksize() == 0          # restored after the call
+    finally:
+        numba.set_num_threads(before)
+    for x, k in outs[1:]:
+        assert np.array_equal(x, outs[0][0]) and np.array_equal(k, outs[0][1])

@@ -29,12 +29,15 @@ from __future__ import annotations
 import numpy as np
 from numba import prange
 
-from .._jit import njit, pjit
+from .._jit import njit, pjit, schedule
 from ..errors import InputError
 from . import kernels as kn
 from .params import Params, single_blas_thread
 
 
+#: blocks of particles handed to a thread at a time (dynamic scheduling of :func:`_predict_kernel`'s
+#: blocks: a thread that shares its core with another process takes fewer; any value, same result)
+SCHEDULE_BLOCKS = 2
 #: first counter of the start noise ε (Box–Muller pairs); far above every Gibbs step's counters
 START_NOISE_COUNTER = 1 << 40
 
@@ -150,8 +153,9 @@ def predict_keys(model, hist_z, G: int, tau: float, keys, precision: str = "floa
     if P:
         with single_blas_thread():                       # threaded, OpenBLAS starves the kernel's workers
             hA, hB = kn.history_products(params, h, reuse=True)     # float64 GEMMs (ĉ, d̂ in the kernel)
-        _predict_kernel(x0, hA, hB, params.C, params.Dh.reshape(-1), W, Wt, Wc, keys, int(G), float(tau),
-                        bool(final_mean_field), kn.n_blocks(P), x, comp)
+        with schedule(SCHEDULE_BLOCKS):
+            _predict_kernel(x0, hA, hB, params.C, params.Dh.reshape(-1), W, Wt, Wc, keys, int(G), float(tau),
+                            bool(final_mean_field), kn.n_blocks(P), x, comp)
     return x.astype(np.float64, copy=False), comp
 
 
