@@ -42,11 +42,14 @@ class BodyFitSettings:
     over the search window are re-fitted (``rounds`` annealed steps of ``layers`` layers,
     ``particles`` particles) for each candidate body; a pattern search over ``params`` (relative
     steps starting at ``step``, halved when no move improves, ``iterations`` sweeps) keeps the body
-    with the best summed log-likelihood (fasttrack.tracking.body_fit).
+    with the best summed log-likelihood (fasttrack.tracking.body_fit). The arm proportion is left
+    out by default: thin limbs near the body hardly change the silhouettes, and on the take of
+    docs/RESULTS.md §6 fitting it left the true poses 38-58 mm from the markers on the estimated
+    body (5 fits), against 32-37 mm without it (2 fits).
     """
-    params: tuple[str, ...] = FIT_PARAMETERS
+    params: tuple[str, ...] = ("stature", "leg", "trunk")
     frames: int = bounded(4, ge=1, doc="frames of the search window the body is scored on")
-    iterations: int = bounded(6, ge=1, doc="sweeps of the pattern search over the parameters")
+    iterations: int = bounded(8, ge=1, doc="sweeps of the pattern search over the parameters")
     particles: int = bounded(200, ge=1, doc="particles of each candidate's pose re-fit")
     layers: int = bounded(3, ge=1)
     rounds: int = bounded(2, ge=1)
