@@ -114,3 +114,21 @@ def test_search_start_on_a_small_studio_take(tmp_path):
     assert _heading_error(start["heading"], take.poses[0, ROOT_YAW]) < 0.5, start
     assert np.linalg.norm(poses[0, :2] - take.poses[0, :2]) < 100.0
     assert err.max() < 100.0 and err.max() < 0.45 * err_flip, (err, err_flip)
+
+
+def test_smooth_start_two_way_cancels_the_lag_of_both_passes():
+    """search.two_way: the backward pass lags ahead of a walker, the forward one behind: the (x, y) line
+    through their mean is the walker's, where the backward estimates alone are off by the lag."""
+    F = 8
+    walk = np.tile(rest_pose(BODY), (F, 1))
+    walk[:, 0] = 20.0 * np.arange(F)
+    back = walk.copy()
+    back[:, 0] += 30.0
+    fwd = walk.copy()
+    fwd[:, 0] -= 30.0
+    fwd[0] = np.nan                                            # the forward pass starts on frame 0
+    one = smooth_start(back, velocity=(20.0, 0.0))
+    both = smooth_start(back, velocity=(20.0, 0.0), forward=fwd)
+    np.testing.assert_allclose(one[:, 0], walk[:2, 0] + 30.0)
+    np.testing.assert_allclose(both[:, 0], walk[:2, 0], atol=1e-9)
+    np.testing.assert_array_equal(both[:, 3:], back[:2, 3:])     # yaw and joint angles as before
