@@ -29,6 +29,11 @@ import re
 import time
 from pathlib import Path
 
+import h5py
+import numpy as np
+import yaml
+
+from .config import config_class, to_dict
 from .errors import InputError
 from .io import host_tag
 
@@ -49,8 +54,6 @@ MEMORY_SHARE = 0.8
 
 def _is_config_dump(path: Path) -> bool:
     """True iff ``path`` is a resolved config as fasttrack writes it (every top-level key present)."""
-    from .config import config_class
-    import yaml
     try:
         data = yaml.safe_load(path.read_text())
     except (OSError, UnicodeDecodeError, yaml.YAMLError):
@@ -185,6 +188,7 @@ def _rig_size(cfg) -> tuple[int, int, int]:
     """(cameras, width, height) the config tracks with (the largest camera's size)."""
     take = getattr(cfg.data, "take", None)
     if take:
+        # start-up: a check loads the stage it checks (the CLI's checks run before every command)
         from .studio.rig import read_rig_file
         rig_file = Path(take) / "rig.json"
         if not rig_file.is_file():
@@ -192,6 +196,7 @@ def _rig_size(cfg) -> tuple[int, int, int]:
                              f"fasttrack render or lay out video/, background/, calibration/")
         cams = read_rig_file(rig_file).cameras
     else:
+        # start-up: a check loads the stage it checks (the CLI's checks run before every command)
         from .studio.take import studio_rig
         cams = studio_rig(cfg.studio).cameras
     chosen = [c for c in cams if not cfg.tracker.cameras or c.name in cfg.tracker.cameras]
@@ -237,6 +242,7 @@ def _size(n: float) -> str:
 
 def readable_frames(path, at_least: int | None = None) -> int:
     """Frames of a video that decode: ``at_least`` at once if frame ``at_least − 1`` reads, else a count."""
+    # start-up: a check loads the stage it checks (the CLI's checks run before every command)
     import cv2
     cap = cv2.VideoCapture(str(path))
     try:
@@ -285,7 +291,6 @@ def check_take_videos(folder) -> None:
 
 def check_job_files(paths) -> None:
     """Refuse a job file on disk that does not open as a fasttrack job (truncated or damaged)."""
-    import h5py
     for p in paths:
         p = Path(p)
         if not p.exists():
@@ -310,8 +315,6 @@ def checkpoint_changes(ck_model, settings, cfg) -> list[str]:
 
     ``ck_model`` is the checkpoint's MotionModel (settings and config_text are stored with it).
     """
-    import yaml
-    from .config import to_dict
     out = []
     a, b = to_dict(ck_model.settings), to_dict(settings)
     for k in sorted(set(a) | set(b)):
@@ -345,6 +348,7 @@ def validate_config(cfg, config_path=None) -> list[str]:
     """
     notes = []
     check_output(cfg, config_path)
+    # start-up: a check loads the stage it checks (the CLI's checks run before every command)
     from .motion import datasets
     n = 0
     if cfg.data.train:
@@ -352,18 +356,21 @@ def validate_config(cfg, config_path=None) -> list[str]:
     if cfg.data.test or getattr(cfg.data, "join", None):
         n += len(datasets.test_sequences(cfg.data))
     notes.append(f"{n} mocap take(s) read and retargeted")
+    # start-up: a check loads the stage it checks (the CLI's checks run before every command)
     from .vision.background import check_settings
     check_settings(cfg.observe)
     take = getattr(cfg.data, "take", None)
     if take:
         check_take_videos(take)
     check_resources(cfg, config_path)
-    from .experiment.plan import methods_of
+    # cycle: artefacts imports checks (and the tracker's stack loads only for this check)
     from .experiment.artefacts import model_settings
+    from .experiment.plan import methods_of
     from .tracking.initial import read_pose_file
     for m in methods_of(cfg):
         if m.dynamics == "model":
             if m.model_file is not None:
+                # start-up: a check loads the stage it checks (the CLI's checks run before every command)
                 from .models.io import load_model
                 load_model(m.model_file)
             else:
@@ -371,6 +378,7 @@ def validate_config(cfg, config_path=None) -> list[str]:
     if cfg.tracker.init not in ("truth", "search"):
         read_pose_file(cfg.tracker.init)
     if not take:
+        # start-up: a check loads the stage it checks (the CLI's checks run before every command)
         from .studio.take import studio_rig
         names = studio_rig(cfg.studio).names
         unknown = [c for c in cfg.tracker.cameras if c not in names]
@@ -386,7 +394,7 @@ def resume_problems(cfg, settings, ck) -> list[str]:
     Learning settings (:func:`checkpoint_changes`), the training takes and rate, and the training
     data's content (its normaliser: the per-dimension mean and std of the training windows).
     """
-    import numpy as np
+    # start-up: a check loads the stage it checks (the CLI's checks run before every command)
     from .models.io import load_checkpoint
     from .models.train import training_data
     model, _ = load_checkpoint(ck)
@@ -402,6 +410,7 @@ def resume_problems(cfg, settings, ck) -> list[str]:
 def train_for_run(cfg, settings, path, progress=None):
     """Train a prior for ``run`` / ``sweep``: continue a checkpoint an interrupted run left when it is of
     this very training, else remove it and start afresh; remove it once the model is written."""
+    # start-up: a check loads the stage it checks (the CLI's checks run before every command)
     from .models.train import DivergenceError, checkpoint_path, train_from_data
     ck = checkpoint_path(path)
     resume = False

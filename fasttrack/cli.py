@@ -73,6 +73,7 @@ def build_parser(only: str | None = None) -> argparse.ArgumentParser:
 
 def preflight(args) -> None:
     """Checks of a writing command's config before any work (see the module docstring)."""
+    # start-up: `import fasttrack.cli` loads no stage; a command loads what it runs (fasttrack.commands)
     from .checks import (check_job_files, check_output, check_resources, check_take_videos,
                          clean_stale_temporaries)
     from .commands.common import overrides_from
@@ -95,6 +96,7 @@ def preflight(args) -> None:
         if take:
             check_take_videos(take)
     if args.command == "evaluate":
+        # start-up: as above
         from .experiment.plan import job_path, plan_jobs
         from .experiment.takes import take_dir
         check_job_files([job_path(cfg, j) for j in plan_jobs(cfg)])

@@ -9,6 +9,8 @@ import socket
 import tempfile
 from pathlib import Path
 
+from .errors import InputError
+
 
 def host_tag() -> str:
     """This machine's name as it appears in temporary file names (letters, digits and '-')."""
@@ -76,7 +78,6 @@ def is_number(text: str) -> bool:
 def require_line_end(path, text: str) -> None:
     """Refuse text whose last line has no line end: a file cut mid-line (its last number may be cut
     short and still read as a number) cannot be told from a whole one otherwise."""
-    from .errors import InputError
     tail = text.rstrip(" \t")
     if tail and tail[-1] not in "\r\n":
         raise InputError(f"{path}: line {len(text.splitlines())}: the last line has no line end (file cut "

@@ -1,7 +1,6 @@
 """Sequences, windows, labels, joins, loading (with a stand-in retargeter) and the data: settings."""
 import dataclasses
 from pathlib import Path
-import sys
 import types
 
 import numpy as np
@@ -232,9 +231,7 @@ class FakeRetarget:
 @pytest.fixture
 def fake(monkeypatch):
     f = FakeRetarget()
-    mod = types.ModuleType("fasttrack.motion.retarget")
-    mod.load_take = f.load_take
-    monkeypatch.setitem(sys.modules, "fasttrack.motion.retarget", mod)
+    monkeypatch.setattr(ds, "load_take", f.load_take)
     ds._load_take_memo.cache_clear()
     yield f
     ds._load_take_memo.cache_clear()

@@ -6,7 +6,9 @@ memory), so a config it calls ok is not rejected by ``run`` for a reason it coul
 """
 from __future__ import annotations
 
-from ..config import dump_config, load_config
+import yaml
+
+from ..config import dump_config, load_config, to_dict
 
 HELP = "validate a config file (config check FILE) or print it resolved (config show FILE)"
 
@@ -19,8 +21,7 @@ def add_arguments(p):
 def resolved_models(cfg) -> str:
     """Every model method's ModelSettings after its overrides and its ``recipe``, and how the tracker
     samples it (G, τ_test, Baseline share, tempered share and its τ: the method's values or the tracker's), as YAML text."""
-    import yaml
-    from ..config import to_dict
+    # start-up: the command's stack loads when it runs (the CLI and --help stay fast)
     from ..experiment.artefacts import model_settings
     out = {}
     for m in cfg.methods:
@@ -44,6 +45,7 @@ def main(args) -> int:
         print(dump_config(cfg), end="")
         print(resolved_models(cfg), end="")
     else:
+        # start-up: the command's stack loads when it runs (the CLI and --help stay fast)
         from ..checks import validate_config
         notes = validate_config(cfg, args.file)
         print(f"{args.file}: ok ({cfg.name}; {'; '.join(notes)})" if notes else f"{args.file}: ok ({cfg.name})")

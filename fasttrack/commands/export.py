@@ -15,6 +15,8 @@ from __future__ import annotations
 
 from pathlib import Path
 
+from ..errors import InputError
+
 HELP = "export a tracked motion as BVH, CSV (markers and joint angles), NPZ or a 3D-view video"
 
 FORMATS = ("bvh", "csv", "npz", "video")
@@ -34,7 +36,6 @@ def add_arguments(p):
 
 def find_job(run: Path, method: str, index: int, cameras=None) -> Path:
     """The job file of ``method``'s run ``index`` (seed order) in ``run/jobs`` (one-line errors otherwise)."""
-    from ..errors import InputError
     if not run.is_dir():
         raise InputError(f"{run}: no such run folder; give the output folder of a fasttrack run (it holds jobs/)")
     jobs_dir = run / "jobs"
@@ -70,10 +71,9 @@ def find_job(run: Path, method: str, index: int, cameras=None) -> Path:
 
 def job_context(run: Path, job_file: Path):
     """(job dict, config, take, body) of a job file of run folder ``run`` (the config from the job itself)."""
+    # start-up: the command's stack loads when it runs (the CLI and --help stay fast)
     import yaml
-
     from ..config import config_class, from_dict
-    from ..errors import InputError
     from ..experiment.collect import read_job
     from ..experiment.takes import load_take, take_body, take_dir
     try:
@@ -90,6 +90,7 @@ def job_context(run: Path, job_file: Path):
 
 def _add_report_link(run: Path, video: Path, caption: str) -> None:
     """Add (once) a link to ``video`` under '## 3D views' at the end of ``run/report.md``."""
+    # start-up: the command's stack loads when it runs (the CLI and --help stay fast)
     from ..io import write_text
     report = run / "report.md"
     if not report.is_file():
@@ -107,9 +108,8 @@ def _add_report_link(run: Path, video: Path, caption: str) -> None:
 
 
 def main(args) -> int:
+    # start-up: the command's stack loads when it runs (the CLI and --help stay fast)
     import numpy as np
-
-    from ..errors import InputError
     from ..evaluation import export as ex
     run = Path(args.run)
     job_file = find_job(run, args.method, args.run_index, args.cameras)
@@ -131,6 +131,7 @@ def main(args) -> int:
     elif args.format == "npz":
         ex.write_motion_npz(out, poses, body, frames, fps, truth_markers=truth, ess=np.asarray(job["ess"]))
     else:
+        # start-up: the command's stack loads when it runs (the CLI and --help stay fast)
         from ..evaluation.view3d import write_view_video
         if args.seconds_per_turn <= 0:
             raise InputError(f"--seconds-per-turn: must be positive, got {args.seconds_per_turn}")

@@ -18,6 +18,8 @@ from pathlib import Path
 
 import numpy as np
 
+from ..errors import InputError
+
 HELP = "synthesise T frames of motion from a trained model (writes poses to an HDF5 file)"
 
 
@@ -35,7 +37,6 @@ def add_arguments(p):
 
 
 def _pick(seqs, take: str, where: str):
-    from ..errors import InputError
     if not seqs:
         raise InputError(f"{where}: no takes to seed from; list one under data.test or data.train")
     names = [s.name for s in seqs]
@@ -51,6 +52,7 @@ def _pick(seqs, take: str, where: str):
 
 
 def _poses_from_config(cfg, take: str, where: str):
+    # start-up: the command's stack loads when it runs (the CLI and --help stay fast)
     from ..motion import datasets
     seqs = datasets.test_sequences(cfg.data) if (cfg.data.test or cfg.data.join) else datasets.train_sequences(cfg.data)
     seq = _pick(seqs, take, where)
@@ -59,13 +61,13 @@ def _poses_from_config(cfg, take: str, where: str):
 
 def seed_poses(model, seed_from, take: str = "0"):
     """(poses (F,40), a description of the source, fps or None) for ``--seed-from`` (see the module docstring)."""
+    # start-up: the command's stack loads when it runs (the CLI and --help stay fast)
     import h5py
-
     from ..config import config_class, from_dict, load_config
-    from ..errors import InputError
     if seed_from is None:
         if not model.config_text:
             raise InputError("generate: the model holds no config to seed from; pass --seed-from CONFIG or FILE")
+        # start-up: the command's stack loads when it runs (the CLI and --help stay fast)
         import yaml
         cfg = from_dict(config_class(), yaml.safe_load(model.config_text), file="<model config>")
         return _poses_from_config(cfg, take, "model config")
@@ -92,7 +94,7 @@ def seed_poses(model, seed_from, take: str = "0"):
 
 def seed_history(model, poses, start: int = 0, where: str = "seed"):
     """z-scored history (N·D,) newest first and the last seed pose, from poses[start:start+N+1]."""
-    from ..errors import InputError
+    # start-up: the command's stack loads when it runs (the CLI and --help stay fast)
     from ..motion.representation import to_invariant
     N = model.order
     poses = np.asarray(poses, dtype=np.float64)
@@ -109,9 +111,8 @@ def seed_history(model, poses, start: int = 0, where: str = "seed"):
 
 
 def main(args) -> int:
+    # start-up: the command's stack loads when it runs (the CLI and --help stay fast)
     import h5py
-
-    from ..errors import InputError
     from ..io import atomic_path
     from ..models.io import load_model
     from ..models.predict import generate

@@ -10,6 +10,7 @@ from __future__ import annotations
 import sys
 import time
 
+from ..errors import InputError
 from .common import add_map_argument, overrides_from
 
 HELP = "render the synthetic studio take (multi-view video, plates, calibration, ground truth) of a config"
@@ -23,9 +24,9 @@ def add_arguments(p):
 
 
 def main(args) -> int:
+    # start-up: the command's stack loads when it runs (the CLI and --help stay fast)
     from .._jit import set_threads
     from ..config import load_config
-    from ..errors import InputError
     from ..studio.take import render_take
 
     if args.frames is not None and args.frames < 1:

@@ -18,6 +18,8 @@ from pathlib import Path
 
 import numpy as np
 
+from ..errors import FasttrackError, InputError
+
 HELP = "retarget BVH / ASF+AMC mocap onto the 40-DoF body and report the 15-marker residual (mm) and validity"
 
 
@@ -57,8 +59,8 @@ def add_arguments(p):
 
 
 def main(args) -> int:
+    # start-up: the command's stack loads when it runs (the CLI and --help stay fast)
     from ..body.model import MARKERS
-    from ..errors import FasttrackError, InputError
     from ..motion.intake import TakeOptions
     from ..motion.retarget import limit_report, load_take
 

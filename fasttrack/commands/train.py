@@ -15,6 +15,7 @@ import dataclasses
 import sys
 from pathlib import Path
 
+from ..errors import InputError
 from .common import add_map_argument, overrides_from
 
 HELP = "train the config's CRBM / imCRBM motion model on data.train (writes <output>/model.h5)"
@@ -34,9 +35,9 @@ def _log(msg: str) -> None:
 
 
 def main(args) -> int:
+    # start-up: the command's stack loads when it runs (the CLI and --help stay fast)
     from .._jit import set_threads
     from ..config import load_config
-    from ..errors import InputError
     from ..models.train import train_from_data
 
     cfg = load_config(args.config, overrides_from(args))
@@ -53,9 +54,11 @@ def main(args) -> int:
         kind = "CRBM" if ms.components == 1 else f"imCRBM-{ms.components}{'L' if ms.labelled else 'U'}"
         _log(f"train: {kind}, H={ms.hidden}, order {ms.order}, CD-{ms.cd_steps}, {ms.epochs} epochs "
              f"-> {out}" + (" (resuming)" if args.resume else ""))
+    # start-up: the command's stack loads when it runs (the CLI and --help stay fast)
     from ..models.train import checkpoint_path
     ck = checkpoint_path(out)
     if args.resume and ck.is_file():
+        # start-up: the command's stack loads when it runs (the CLI and --help stay fast)
         from ..checks import resume_problems
         changed = resume_problems(cfg, ms, ck)
         if changed:

@@ -34,6 +34,7 @@ import numpy as np
 from ..body.kinematics import forward_kinematics, markers as fk_markers
 from ..body.model import (DOF, DOF_AXIS, FRAME_PARENT, FRAMES, MARKERS, SEGMENT_FRAME, BodyShape)
 from ..io import atomic_path
+from ..motion.bvh import write_bvh
 from ..motion.skeleton import Clip, Skeleton
 
 #: the BVH joint name of each body frame (FRAMES order)
@@ -80,7 +81,6 @@ def motion_clip(poses, body: BodyShape, fps: float, source: str = "fasttrack") -
 
 def write_motion_bvh(path, poses, body: BodyShape, fps: float) -> None:
     """Write the poses (T, 40) as a BVH of the body model (module docstring), atomically."""
-    from ..motion.bvh import write_bvh
     write_bvh(path, motion_clip(poses, body, fps, str(path)), orders=BVH_ORDER, units_mm=BVH_UNITS_MM)
 
 

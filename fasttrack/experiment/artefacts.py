@@ -392,6 +392,7 @@ def job_stamp(cfg, job: Job) -> str:
     take = take_stamp(cfg) if not getattr(cfg.data, "take", None) else str(cfg.data.take)
     parts = [method, ms, cfg.data.train if ms is not None else None, tracker_stamp_part(cfg.tracker),
              cfg.likelihood, cfg.observe, take, cfg.seed, job.seed, job.cameras]
+    # cycle: experiment.body imports artefacts
     from .body import body_stamp_part
     body = body_stamp_part(cfg)          # an estimated body not spelled out in tracker.body; else None
     if body is not None:

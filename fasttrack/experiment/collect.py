@@ -12,6 +12,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
+import cv2
 import h5py
 import numpy as np
 
@@ -103,7 +104,6 @@ def _start_of(job: dict) -> dict:
 
 def write_start_picture(path: Path, take, pose: np.ndarray, body, columns: int = 2) -> Path:
     """A PNG of the start pose's outlines over frame 0 of every camera, tiled ``columns`` wide."""
-    import cv2
     tiles = []
     for cam in take.cameras:
         cap = cv2.VideoCapture(str(take.videos[cam.name]))

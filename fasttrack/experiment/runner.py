@@ -36,6 +36,7 @@ from ..tracking.initial import (INIT_FRAMES, decisive_travel, initial_poses_from
 from ..tracking.lost import LostMonitor, frame_ranges, monitor_settings, ranges_text, run_with_recovery
 from ..tracking.methods import MethodSpec
 from ..tracking.prior_dynamics import PriorDynamics
+from ..tracking.root_height import RootHeightShift, root_offset, training_standing_height
 from ..tracking.scoring import PoseLikelihood, pose_likelihood
 from ..vision.observe import StoredObservations
 from . import artefacts
@@ -79,8 +80,8 @@ def make_dynamics(cfg, method: MethodSpec, models: tuple):
 def relative_root_dynamics(cfg, method: MethodSpec, dyn, body):
     """``dyn`` with the root height relative to the standing height (``tracker.root_height: relative``:
     fasttrack.tracking.root_height), the training subjects' from ``data.train``."""
+    # start-up: the mocap stack loads only here
     from ..motion.datasets import train_sequences
-    from ..tracking.root_height import RootHeightShift, root_offset, training_standing_height
     if not cfg.data.train:
         raise InputError(f"{cfg.name}: tracker.root_height: relative needs the training subjects' height, from "
                          f"data.train (method {method.name} reads a model_file); list its training takes in "

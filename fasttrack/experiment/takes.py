@@ -33,6 +33,7 @@ def has_truth(take) -> bool:
 def take_body(cfg, take):
     """The tracked body (fasttrack.experiment.body.reported_body): the one ``tracker.body`` gives, else
     the take's own (studio takes), else the estimate kept by the jobs or one of ``tracker.body_height`` mm."""
+    # cycle: experiment.body imports artefacts -> takes
     from .body import reported_body
     return reported_body(cfg, take)
 

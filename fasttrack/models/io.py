@@ -21,13 +21,15 @@ import json
 from pathlib import Path
 
 import h5py
+import numba
 import numpy as np
 
 from .. import __version__
 from ..config import from_dict, to_dict
 from ..errors import FasttrackError, InputError
 from ..io import atomic_path
-from .params import NAMES, Params
+from ..motion.representation import Normalizer
+from .params import NAMES, Params, TrainState
 from .settings import ModelSettings
 
 FORMAT = "fasttrack-motion-model"
@@ -35,7 +37,6 @@ FORMAT_VERSION = 1
 
 
 def _versions() -> dict:
-    import numba
     return {"fasttrack_version": __version__, "numpy_version": np.__version__,
             "numba_version": numba.__version__, "h5py_version": h5py.__version__}
 
@@ -84,6 +85,7 @@ def save_checkpoint(path, model, state) -> None:
 
 
 def _read(path, want_state: bool):
+    # start-up: the model classes load with the first model read
     from .model import MotionModel
     path = Path(path)
     if not path.is_file():
@@ -115,7 +117,6 @@ def _read(path, want_state: bool):
             normalizer = None
             if "normalizer" in f:
                 where = "/normalizer"
-                from ..motion.representation import Normalizer
                 normalizer = Normalizer(mean=np.array(f["normalizer"]["mean"]), std=np.array(f["normalizer"]["std"]))
             where = "/training/recon"
             recon = np.array(f["training"]["recon"])
@@ -125,7 +126,6 @@ def _read(path, want_state: bool):
                                 config_text=config_text, recon=recon, versions=versions)
             state = None
             if want_state:
-                from .train import TrainState
                 where = "/state"
                 g = f["state"]
                 velocity = Params(**{n: np.array(g["velocity"][n]) for n in NAMES})

@@ -14,6 +14,7 @@ import numpy as np
 from . import energy
 from .kernels import concat_weights
 from .params import Params
+from .predict import generate, predict
 from .settings import ModelSettings
 
 
@@ -71,14 +72,12 @@ class MotionModel:
     # -- inference -----------------------------------------------------------------------------
     def predict(self, hist_z, G: Optional[int] = None, tau: Optional[float] = None, rng=None):
         """x_z (P,D), comp (P,): one sample of p(x|h) per history row (see fasttrack.models.predict)."""
-        from .predict import predict
         rng = np.random.default_rng() if rng is None else rng
         return predict(self, hist_z, self.settings.gibbs_steps if G is None else G,
                        self.settings.tau_test if tau is None else tau, rng)
 
     def generate(self, seed_hist_z, T: int, G: Optional[int] = None, tau: Optional[float] = None, rng=None):
         """Roll out T frames from a seed history (see :func:`fasttrack.models.predict.generate`)."""
-        from .predict import generate
         rng = np.random.default_rng() if rng is None else rng
         return generate(self, seed_hist_z, T, self.settings.gibbs_steps if G is None else G,
                         self.settings.tau_test if tau is None else tau, rng)
@@ -93,10 +92,12 @@ class MotionModel:
 
     # -- files ---------------------------------------------------------------------------------
     def save(self, path) -> None:
+        # cycle: io builds MotionModel
         from .io import save_model
         save_model(self, path)
 
     @classmethod
     def load(cls, path) -> "MotionModel":
+        # cycle: io builds MotionModel
         from .io import load_model
         return load_model(path)

@@ -1,4 +1,5 @@
-"""Parameters of an implicit mixture of K CRBMs (K = 1: the CRBM) and their initialisation.
+"""Parameters of an implicit mixture of K CRBMs (K = 1: the CRBM), their initialisation and the
+state of a training run over them (:class:`TrainState`, what a checkpoint holds).
 
 Shapes (paper Eq. 6–8; the slice ``[k]`` is the k-th component CRBM, N the order, D the visible
 and H the hidden dimension)::
@@ -16,8 +17,10 @@ from __future__ import annotations
 import contextlib
 import ctypes
 import glob
+import json
 import os
-from dataclasses import dataclass
+from dataclasses import dataclass, field
+from typing import Optional
 
 import numpy as np
 
@@ -94,6 +97,22 @@ class Params:
         chat = (h @ A2).reshape(-1, K, D) + self.C[None]
         dhat = (h @ B2).reshape(-1, K, H) + self.Dh[None]
         return np.ascontiguousarray(chat), np.ascontiguousarray(dhat)
+
+
+@dataclass
+class TrainState:
+    """Everything needed to continue a run exactly: parameters, momentum, epoch, generator state."""
+    params: Params
+    velocity: Params
+    epoch: int = 0                                  # epochs completed
+    recon: list = field(default_factory=list)      # mean ‖x⁺ − x⁻‖² per window, per epoch
+    rng_state: Optional[dict] = None               # numpy bit generator state after `epoch` epochs
+    seconds: float = 0.0
+
+    def copy(self) -> "TrainState":
+        return TrainState(self.params.copy(), self.velocity.copy(), self.epoch, list(self.recon),
+                          None if self.rng_state is None else json.loads(json.dumps(self.rng_state)),
+                          self.seconds)
 
 
 def init_params(components: int, dim: int, hidden: int, order: int, rng: np.random.Generator,

@@ -39,41 +39,28 @@ other cores. The statistics are then summed by GEMMs grouped per component (``cd
 from __future__ import annotations
 
 import dataclasses
-import json
 import math
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Callable, Optional
 
 import numpy as np
 
+from ..config import dump_config
 from ..errors import InputError, RunError
+from ..motion import windows
 # draw_keys and train_step are also read as ``train.draw_keys`` / ``train.train_step`` by fasttrack.bench.models
 from .cd import KERNELS, draw_keys, train_step  # noqa: F401
-from .params import Params, init_params
+from .io import load_checkpoint, save_checkpoint, save_model
+from .model import MotionModel
+from .params import TrainState, init_params
 from .settings import ModelSettings
 
 
 # ----------------------------------------------------------------------------------------------
 # the training loop
 # ----------------------------------------------------------------------------------------------
-
-@dataclass
-class TrainState:
-    """Everything needed to continue a run exactly: parameters, momentum, epoch, generator state."""
-    params: Params
-    velocity: Params
-    epoch: int = 0                                  # epochs completed
-    recon: list = field(default_factory=list)      # mean ‖x⁺ − x⁻‖² per window, per epoch
-    rng_state: Optional[dict] = None               # numpy bit generator state after `epoch` epochs
-    seconds: float = 0.0
-
-    def copy(self) -> "TrainState":
-        return TrainState(self.params.copy(), self.velocity.copy(), self.epoch, list(self.recon),
-                          None if self.rng_state is None else json.loads(json.dumps(self.rng_state)),
-                          self.seconds)
-
 
 @dataclass(frozen=True)
 class TrainProgress:
@@ -163,7 +150,6 @@ def train(settings: ModelSettings, X, H, labels=None, rng: Optional[np.random.Ge
     ``settings.checkpoint_every`` epochs and, with the last good state, before a
     :class:`DivergenceError` is raised or a KeyboardInterrupt is passed on. ``state`` continues an interrupted run (its generator state included).
     """
-    from .model import MotionModel
     s = settings
     if s.kernel not in KERNELS:
         raise InputError(f"model.kernel: {s.kernel!r}; choose one of {', '.join(KERNELS)}")
@@ -248,7 +234,6 @@ def train(settings: ModelSettings, X, H, labels=None, rng: Optional[np.random.Ge
 
 def training_data(cfg, settings: ModelSettings):
     """(X, H, labels, label_names, normalizer) of ``cfg.data.train`` via fasttrack.motion.windows."""
-    from ..motion import windows   # lazy: the mocap stack is only needed here
     return windows.training_set(cfg.data, settings.order)
 
 
@@ -278,8 +263,6 @@ def train_from_data(cfg, settings: ModelSettings, path, progress: Optional[Calla
     Checkpoints go to ``checkpoint.h5`` beside ``model.h5`` (``<stem>.checkpoint.h5`` for other names);
     ``resume`` continues from it. ``progress`` receives display strings (throttled). Returns the model.
     """
-    from ..config import dump_config
-    from .io import load_checkpoint, save_checkpoint, save_model
     X, H, labels, names, norm = training_data(cfg, settings)
     ck = checkpoint_path(path)
     state = None

@@ -31,6 +31,7 @@ import dataclasses
 import functools
 import hashlib
 import os
+import sys
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Iterable
@@ -40,7 +41,13 @@ import numpy as np
 from ..body.model import ANGLE_DOF, N_DOF, N_MARKERS, ROOT_XY, ROOT_YAW, BodyShape
 from ..errors import InputError
 from ..io import atomic_path
+from .intake import options_stamp, spec_options
+from .join import join_spec_clips, part_clip
+from .labels import _run_length, _segments_to_frames, spec_segments
+from .limits import invalid_warning
 from .representation import ABSOLUTE_DOF, VELOCITY_DOF, from_invariant, to_invariant, wrap_angle
+from .retarget import load_take, retarget
+from .skeleton import read_mocap, resample
 
 __all__ = ["Sequence", "load_sequences", "train_sequences", "test_sequences", "load_joins", "join", "join_sequence",
            "spec_clip", "split_by_name", "split_random", "INVARIANT_OFFSET"]
@@ -54,26 +61,6 @@ _CACHE_VERSION = "1"
 # --------------------------------------------------------------------------------------------------
 # sequences
 # --------------------------------------------------------------------------------------------------
-
-def _run_length(labels) -> tuple[tuple[str, int, int], ...]:
-    out = []
-    start = 0
-    for t in range(1, len(labels) + 1):
-        if t == len(labels) or labels[t] != labels[start]:
-            out.append((str(labels[start]), start, t))
-            start = t
-    return tuple(out)
-
-
-def _segments_to_frames(segments, label: str, T: int) -> list[str]:
-    """Per-frame labels: ``label`` everywhere, then each (label, start, stop) painted over in order (clipped)."""
-    lab = [label] * T
-    for seg_label, s0, s1 in segments:
-        s0, s1 = max(int(s0), 0), min(int(s1), T)
-        for t in range(s0, s1):
-            lab[t] = str(seg_label)
-    return lab
-
 
 @dataclass(frozen=True, eq=False)
 class Sequence:
@@ -182,7 +169,6 @@ def _load_take_memo(path: str, fps: float, skeleton: str | None, cache_dir: str 
     if cache_dir is not None:
         parts = [_file_stamp(path), repr(float(fps)), _file_stamp(skeleton), _code_stamp()]
         if options is not None:
-            from .intake import options_stamp
             parts.append(options_stamp(options))
         key = hashlib.sha1("|".join(parts).encode()).hexdigest()[:20]
         cache_file = Path(cache_dir) / f"{Path(path).stem}-{float(fps):g}fps-{key}.npz"
@@ -193,7 +179,6 @@ def _load_take_memo(path: str, fps: float, skeleton: str | None, cache_dir: str 
                 return _freeze(d)
             except (OSError, ValueError, KeyError):
                 pass  # unreadable cache entry: rebuild it below
-    from .retarget import load_take  # lazy: the retargeting stack is heavy and optional for most tests
     ret = load_take(path, fps, skeleton=skeleton, name=Path(path).stem,
                     **({} if options is None else {"options": options}))
     d = _retargeted_to_arrays(ret)
@@ -227,17 +212,14 @@ def load_sequences(specs, fps: float, cache_dir=None, where: str = "data") -> li
         skel = None if spec.skeleton is None else Path(spec.skeleton)
         if skel is not None and not skel.is_file():
             raise InputError(f"{skel}: {place}.skeleton: no such skeleton file (check the path)")
-        from .intake import spec_options
         opts = spec_options(spec, place)
         skel_s = None if skel is None else str(skel.resolve())
         d = _load_take_memo(str(path.resolve()), float(fps), skel_s,
                             None if cache_dir is None else str(Path(cache_dir).resolve()), opts,
                             _file_stamp(str(path.resolve())) + "/" + _file_stamp(skel_s))
         if opts is None or opts.invalid == "keep":     # a mostly invalid take: one line saying what to do
-            from .limits import invalid_warning
             msg = invalid_warning(d["poses"], _body_from_arrays(d), f"{path} ({place})")
             if msg:
-                import sys
                 print(msg, file=sys.stderr, flush=True)
         T = d["poses"].shape[0]
         stop = T if spec.stop is None else int(spec.stop)
@@ -254,7 +236,6 @@ def load_sequences(specs, fps: float, cache_dir=None, where: str = "data") -> li
             out.append(_standing_sequence(spec, fps, place))
             continue
         if getattr(spec, "labels", None) is not None:
-            from .labels import spec_segments
             segs = list(spec_segments(spec, fps, spec.start, stop, T, place))
         else:
             segs = [(s.label, s.start - spec.start, (stop if s.stop is None else s.stop) - spec.start)
@@ -268,8 +249,6 @@ def load_sequences(specs, fps: float, cache_dir=None, where: str = "data") -> li
 def spec_clip(spec, fps: float, where: str = "data"):
     """The Clip of a SequenceSpec as the studio reads it: T-pose dropped, resampled to ``fps``, cut to
     start:stop, and (``hold``) made a standing clip (:func:`fasttrack.motion.join.part_clip`)."""
-    from .join import part_clip
-    from .skeleton import read_mocap, resample
     clip = resample(read_mocap(spec.file, spec.skeleton), fps)
     stop = clip.n_frames if spec.stop is None else int(spec.stop)
     if spec.start >= clip.n_frames or stop > clip.n_frames:
@@ -281,7 +260,6 @@ def spec_clip(spec, fps: float, where: str = "data"):
 
 def _clip_sequence(clip, name: str, label: str, segments, synthetic: bool) -> Sequence:
     """A Clip retargeted onto the body model as a Sequence."""
-    from .retarget import retarget
     ret = retarget(clip)
     return Sequence(name=name, label=label, fps=float(clip.fps), poses=ret.poses, markers=ret.markers,
                     body=ret.body, synthetic=synthetic, segments=tuple(segments), source=clip.source,
@@ -311,7 +289,6 @@ def load_joins(join_specs, fps: float, blend: int, cache_dir=None) -> list[Seque
 def join_sequence(js, fps: float, blend: int, where: str = "data.join") -> Sequence:
     """A join spec built at the Clip level, as the studio renders it (:func:`fasttrack.motion.join.join_spec_clips`:
     a phase-matched join or parts with ``hold``), retargeted; flagged synthetic."""
-    from .join import join_spec_clips
     clips = [spec_clip(p, fps, f"{where}.parts[{k}]") for k, p in enumerate(js.parts)]
     b = blend if js.blend is None else js.blend
     clip, segments = join_spec_clips(clips, js, b)

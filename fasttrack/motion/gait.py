@@ -22,6 +22,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..errors import InputError
+from .families import resolve_points
 from .skeleton import Clip
 
 #: a foot is in contact when its lowest point is below this height above the clip's floor ...
@@ -102,7 +103,6 @@ def foot_points(clip: Clip, feet=None) -> np.ndarray:
     """
     G, p = clip.global_transforms()
     if feet is None:
-        from .families import resolve_points
         P = resolve_points(clip.skeleton, ("l_ankle", "l_toe", "r_ankle", "r_toe"), clip.source)
         ends = clip.end_positions(G, p)
         pts = {k: (ends if e else p)[:, j] for k, (j, e) in P.items()}

@@ -27,12 +27,14 @@ infers their axes); :func:`read_take` returns notes saying what was inferred.
 from __future__ import annotations
 
 import dataclasses
+import hashlib
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
 from ..errors import InputError
+from .families import FAMILIES, resolve_points, skeleton_map
 from .mapping import SkeletonMap, attach_map, load_map
 from .skeleton import CMU_UNIT_MM, MM_PER_INCH, Clip, axes_matrix, dominant_axis, drop_leading_tpose, read_mocap
 
@@ -111,7 +113,6 @@ _CHECK_POINTS = ("pelvis", "thorax", "head", "l_shoulder", "l_elbow", "r_shoulde
 
 def _pose_points(sk, G, p, keys=_CHECK_POINTS) -> dict:
     """Point positions (3,) of one pose (G (J,3,3), p (J,3)) through the skeleton's map."""
-    from .families import resolve_points
     P = resolve_points(sk, keys, "")
     return {k: (p[j] + G[j] @ sk.end_sites[j]) if end else p[j] for k, (j, end) in P.items()}
 
@@ -241,7 +242,6 @@ def read_take(path, skeleton=None, options: TakeOptions | None = None) -> tuple[
 
     if smap is None and rest != "frame":
         clip = read_mocap(path, skeleton=skeleton, drop_tpose=False, **_reader_kw(up, forward, units))
-        from .families import FAMILIES, skeleton_map
         fam = skeleton_map(clip.skeleton, str(path))       # the one-line error for an unknown skeleton
         sk = clip.skeleton
         G0 = np.broadcast_to(np.eye(3), (sk.n_joints, 3, 3))
@@ -266,7 +266,6 @@ def read_take(path, skeleton=None, options: TakeOptions | None = None) -> tuple[
     # --- the general path: raw file axes and unit, the map attached, then a checked reference pose
     raw = read_mocap(path, skeleton=skeleton, drop_tpose=False, units_mm=1.0, up="+z", forward="+x")
     if smap is None:
-        from .families import skeleton_map
         smap = skeleton_map(raw.skeleton, str(path))
     raw = attach_map(raw, smap, str(path))
     sk = raw.skeleton
@@ -370,7 +369,6 @@ def spec_options(spec, place: str = "") -> TakeOptions | None:
 
 def options_stamp(options: TakeOptions) -> str:
     """The options and the map file's content, for cache keys."""
-    import hashlib
     h = repr(options)
     if options.skeleton_map:
         p = Path(options.skeleton_map)

@@ -59,6 +59,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..errors import InputError
+from .gait import analyse, foot_points
 from .skeleton import Clip, matrix_to_quat, quat_to_matrix, rot_axis, slerp
 
 
@@ -206,7 +207,6 @@ def phase_append(a: Clip, b: Clip, blend_seconds: float, feet=None, gait_a=None,
     :class:`~fasttrack.motion.gait.Gait` of ``a``; the blend starts at or after a's frame ``min_start``
     (the end of an earlier blend).
     """
-    from .gait import analyse
     _check_pair(a, b)
     ga = gait_a if gait_a is not None else analyse(a, feet)
     gb = analyse(b, feet)
@@ -341,7 +341,6 @@ SWAY_HZ = (0.1, 0.5)
 def double_support_frame(clip: Clip, feet=None) -> int:
     """The frame of ``clip`` with both feet in contact (gait module) and the smallest ground distance
     between the two feet: the most neutral standing pose a walk offers."""
-    from .gait import analyse, foot_points
     g = analyse(clip, feet)
     both = np.flatnonzero(g.contacts.all(axis=1))
     if both.size == 0:

@@ -20,12 +20,34 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import InputError
+from .resample import sample_positions
+from .skeleton import leading_tpose_frames, read_mocap
 
 #: the mocap6 code table (Fox, Hughes, Sudderth & Jordan 2014)
 MOCAP6_CODES = {1: "jumpjack", 2: "jog", 3: "squat", 4: "kneeraise", 5: "armcircle", 6: "twist",
                 7: "sidereach", 8: "box", 9: "updown", 10: "toetouch1", 11: "sidebend", 12: "toetouch2"}
 
 _EPS = 1e-9
+
+
+def _run_length(labels) -> tuple[tuple[str, int, int], ...]:
+    out = []
+    start = 0
+    for t in range(1, len(labels) + 1):
+        if t == len(labels) or labels[t] != labels[start]:
+            out.append((str(labels[start]), start, t))
+            start = t
+    return tuple(out)
+
+
+def _segments_to_frames(segments, label: str, T: int) -> list[str]:
+    """Per-frame labels: ``label`` everywhere, then each (label, start, stop) painted over in order (clipped)."""
+    lab = [label] * T
+    for seg_label, s0, s1 in segments:
+        s0, s1 = max(int(s0), 0), min(int(s1), T)
+        for t in range(s0, s1):
+            lab[t] = str(seg_label)
+    return lab
 
 
 def read_label_file(path, where: str = "labels") -> np.ndarray:
@@ -55,7 +77,6 @@ def source_timing(path: str, skeleton: str | None) -> tuple[float, int, int]:
 
 @functools.lru_cache(maxsize=32)
 def _source_timing(path: str, skeleton: str | None, _stamp) -> tuple[float, int, int]:
-    from .skeleton import leading_tpose_frames, read_mocap
     clip = read_mocap(path, skeleton, drop_tpose=False)
     return clip.fps, int(leading_tpose_frames(clip)), clip.n_frames
 
@@ -99,7 +120,6 @@ def spec_segments(spec, fps: float, start: int, stop: int, n_take: int, where: s
     """Segments ``(label, s, e)`` of take frames start:stop (counted from ``start``) of a SequenceSpec:
     the label file's labels (if any), then ``spec.segments`` painted over them; frames that neither
     covers keep ``spec.label``."""
-    from .datasets import _run_length, _segments_to_frames
     names = spec_frame_labels(spec, fps, n_take, where)
     base = [spec.label] * (stop - start) if names is None else list(names[start:stop])
     segs = [(s.label, s.start - start, (stop if s.stop is None else s.stop) - start) for s in spec.segments]
@@ -112,7 +132,6 @@ def spec_segments(spec, fps: float, start: int, stop: int, n_take: int, where: s
 
 def take_frames(spec, fps: float) -> int:
     """Frames of a SequenceSpec's take after the T-pose drop and resampling to ``fps`` (before start:stop)."""
-    from .resample import sample_positions
     skel = None if spec.skeleton is None else str(Path(spec.skeleton).resolve())
     fps_src, n0, n_src = source_timing(str(Path(spec.file).resolve()), skel)
     return int(sample_positions(n_src - n0, fps_src, fps)[0].size)

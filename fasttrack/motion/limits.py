@@ -12,7 +12,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..body.model import DOF_LOWER, DOF_UPPER, N_DOF, BodyShape
+from ..body.kinematics import validity
+from ..body.model import DOF, DOF_LOWER, DOF_UPPER, N_DOF, BodyShape
 
 
 #: a take with a smaller share of valid frames is "mostly invalid" (run / train warn)
@@ -34,7 +35,6 @@ class LimitReport:
 
     def describe(self, top: int = 3) -> str:
         """``"r_wrist_y leaves [-100, 100] deg in 80 % of frames by up to 35 deg; ..."`` (``""`` when all valid)."""
-        from ..body.model import DOF
         F = max(self.valid.size, 1)
         parts = []
         for k in np.argsort(-self.worst, kind="stable")[:top]:
@@ -52,7 +52,6 @@ class LimitReport:
 
 def limit_report(poses: np.ndarray, body: BodyShape) -> LimitReport:
     """The :class:`LimitReport` of retargeted poses (F,40)."""
-    from ..body.kinematics import validity
     x = np.asarray(poses, dtype=np.float64)
     lo, hi = DOF_LOWER, DOF_UPPER
     exc = np.maximum(lo - x, 0.0) + np.maximum(x - hi, 0.0)

@@ -40,7 +40,9 @@ from pathlib import Path
 
 import numpy as np
 
+from ..config import read_yaml
 from ..errors import InputError
+from .skeleton import Clip, Skeleton
 
 #: the points every map gives (ordered as the retargeting tables have always been)
 _POINTS_L = ("pelvis", "spine_mid", "thorax", "head", "l_clavicle", "l_shoulder", "l_elbow", "l_wrist",
@@ -210,7 +212,6 @@ def load_map(spec) -> SkeletonMap:
         else:
             raise InputError(f"{spec}: no such skeleton map (a YAML file, or one of the shipped maps "
                              f"{', '.join(shipped)})")
-    from ..config import read_yaml
     try:
         data = read_yaml(p)
     except InputError as e:
@@ -278,7 +279,6 @@ def attach_map(clip, smap: SkeletonMap, source: str = ""):
     """The clip with ``smap`` attached to its skeleton: every point and frame checked against the file's
     joints (the error names the entry and lists the joints), points along a bone or at an offset added
     as virtual leaf joints (identity rotations; ``offset`` is in the clip's current units and axes)."""
-    from .skeleton import Clip, Skeleton
     sk = clip.skeleton
     index = _index(sk.names)
     names, parents = list(sk.names), list(sk.parents)

@@ -52,7 +52,9 @@ from ..body.model import (DOF_AXIS, DOF_LOWER, DOF_UPPER, FRAME_DOF_COUNT, FRAME
 from ..errors import InputError
 from .dof_fit import _dof_rotation, _euler3_both, _point_clavicle, project_dofs
 from .families import POINT_KEYS, resolve_frames, resolve_points
+from .intake import TakeOptions, read_take
 from .limits import MOSTLY_INVALID, LimitReport, invalid_warning, limit_report  # noqa: F401
+from .resample import resample
 from .skeleton import Clip
 from .unwrap import continuous_into_limits, unwrap_into_limits
 
@@ -303,8 +305,6 @@ def _body(off: np.ndarray, head_len: float, lengths: dict) -> BodyShape:
 def load_take(path, fps: float | None, skeleton=None, name=None, options=None) -> Retargeted:
     """Read a take (:func:`fasttrack.motion.intake.read_take`: map, axes, unit, rest pose, leading T-pose
     dropped), resample to ``fps`` (None: keep the file's rate), retarget, apply ``options.invalid``."""
-    from .intake import TakeOptions, read_take
-    from .resample import resample
     opts = options if options is not None else TakeOptions()
     clip, notes = read_take(path, skeleton=skeleton, options=opts)
     if fps is not None:

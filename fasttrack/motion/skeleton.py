@@ -353,9 +353,11 @@ def read_mocap(path, skeleton=None, drop_tpose: bool = True, **options) -> Clip:
     if suffix == ".bvh":
         if skeleton is not None:
             raise InputError(f"{path}: a BVH file carries its own skeleton; drop the skeleton argument")
+        # cycle: the readers import this module's types
         from .bvh import read_bvh
         clip = read_bvh(path, **options)
     elif suffix == ".amc":
+        # cycle: the readers import this module's types
         from .asf_amc import find_asf, read_amc, read_asf
         asf = Path(skeleton) if skeleton is not None else find_asf(path)
         clip = read_amc(path, read_asf(asf, **{k: v for k, v in options.items() if k in ("units_mm", "up", "forward")}),
@@ -371,6 +373,7 @@ def read_mocap(path, skeleton=None, drop_tpose: bool = True, **options) -> Clip:
 
 def resample(clip: Clip, fps: float) -> Clip:
     """See :func:`fasttrack.motion.resample.resample`."""
+    # cycle: resample imports this module's types
     from .resample import resample as _resample
     return _resample(clip, fps)
 
@@ -392,6 +395,7 @@ TPOSE_JUMP_MM = 20.0
 
 
 def _tpose_like(clip: Clip, p: np.ndarray) -> np.ndarray:
+    # cycle: families -> mapping imports this module
     from .families import resolve_points
     sk = clip.skeleton
     if sk.family:
@@ -428,6 +432,7 @@ def leading_tpose_frames(clip: Clip) -> int:
         return 0
     base = 0
     if clip.skeleton.family:            # the pelvis, not a static root above it
+        # cycle: families -> mapping imports this module
         from .families import resolve_points
         base = resolve_points(clip.skeleton, ("pelvis",), clip.source)["pelvis"][0]
     q = p - p[:, base:base + 1]         # pelvis-relative joint positions

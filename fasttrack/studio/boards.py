@@ -22,6 +22,7 @@ settings' seed (stream (BOARDS, camera, frame)), the same codec.
 from __future__ import annotations
 
 import contextlib
+import functools
 import json
 from dataclasses import dataclass
 from pathlib import Path
@@ -34,7 +35,8 @@ from ..io import atomic_path
 from ..vision.calibrate import Board
 from ..vision.calibration import camera_mapping
 from ..vision.camera import Camera, pixel_rays
-from .render import Studio, camera_key, sensor, stream
+from .render import Studio, sensor
+from .streams import camera_key, stream
 from .scene import to_sensor
 
 #: the hand-held board of the intrinsics views and the board laid on the floor
@@ -67,18 +69,22 @@ def board_corners_world(board: Board, pose: BoardPose) -> np.ndarray:
     return loc @ pose.R.T + pose.centre
 
 
-def hand_poses(camera: Camera, board: Board, n: int, rng: np.random.Generator, coverage=(0.45, 0.8),
-               tilt=(20.0, 50.0), margin_px: float = 4.0) -> list[BoardPose]:
+def hand_poses(camera: Camera, board, n: int, rng: np.random.Generator, coverage=(0.45, 0.8),
+               tilt=(20.0, 50.0), margin_px: float = 4.0, partial_every: int = 0) -> list[BoardPose]:
     """``n`` poses of ``board`` in front of ``camera``: centres over a 3×3 grid of the image, the board
     ``coverage`` of the image width wide (as if untilted), tilted ``tilt`` degrees about a random in-plane
-    axis, turned up to 20° about its normal, the whole printed board in view."""
+    axis, turned up to 20° about its normal, the whole printed board in view. With ``partial_every``
+    = k, every k-th view (the k-th, 2k-th, …) is centred near an image edge instead, so that the board
+    is cut by the border: 40–85 % of its inner corners in view (a ChArUco board's partial views)."""
     W, H = camera.width, camera.height
     ex, _ = board.extent(BORDER_SQUARES)
     cells = [(gx, gy) for gy in (0.3, 0.5, 0.7) for gx in (0.3, 0.5, 0.7)]
+    edges = [(0.02, 0.5), (0.98, 0.5), (0.5, 0.03), (0.5, 0.97)]
     order = rng.permutation(len(cells))
     out = []
     for k in range(n):
-        gx, gy = cells[order[k % len(cells)]]
+        partial = partial_every > 0 and (k + 1) % partial_every == 0
+        gx, gy = edges[(k // max(partial_every, 1)) % len(edges)] if partial else cells[order[k % len(cells)]]
         for attempt in range(400):
             u = (gx + rng.uniform(-0.1, 0.1)) * W
             v = (gy + rng.uniform(-0.1, 0.1)) * H
@@ -94,7 +100,12 @@ def hand_poses(camera: Camera, board: Board, n: int, rng: np.random.Generator, c
             R = R @ _rot(np.array([np.cos(phi), np.sin(phi), 0.0]), np.radians(rng.uniform(*tilt))) \
                 @ _rot(np.array([0, 0, 1.0]), np.radians(rng.uniform(-20, 20)))
             pose = BoardPose(R, centre)
-            if np.all(camera.in_view(board_corners_world(board, pose), margin=-margin_px)):
+            if partial:
+                inner = camera.in_view(board.object_points() @ pose.R.T + pose.centre, margin=-margin_px)
+                if 0.4 <= inner.mean() <= 0.85:
+                    out.append(pose)
+                    break
+            elif np.all(camera.in_view(board_corners_world(board, pose), margin=-margin_px)):
                 out.append(pose)
                 break
         else:
@@ -145,9 +156,12 @@ class BoardCamera:
             wy = np.abs(np.gradient(by, axis=0)) + np.abs(np.gradient(by, axis=1))
             wx = np.where(np.isfinite(wx), np.maximum(wx, 1e-9), 1.0)
             wy = np.where(np.isfinite(wy), np.maximum(wy, 1e-9), 1.0)
-            mx, sx = _filtered_wave(bx, wx, board.cols + 1, board.square)
-            my, sy = _filtered_wave(by, wy, board.rows + 1, board.square)
-            black = 0.5 * (mx * my + sx * sy)
+            if getattr(board, "kind", "checkerboard") == "charuco":
+                black = _filtered_texture(board, bx, by, wx, wy)
+            else:
+                mx, sx = _filtered_wave(bx, wx, board.cols + 1, board.square)
+                my, sy = _filtered_wave(by, wy, board.rows + 1, board.square)
+                black = 0.5 * (mx * my + sx * sy)
             ex, ey = board.extent(BORDER_SQUARES)
             cover = _filtered_box(bx, wx, ex) * _filtered_box(by, wy, ey)
             cover = np.where((s > 0) & (s < depth + DEPTH_TIE_MM) & np.isfinite(s), cover, 0.0)
@@ -156,6 +170,47 @@ class BoardCamera:
             colour = colour * (1.0 - cover[..., None]) + (alb * cover)[..., None]
             depth = np.where(cover > 0, np.minimum(s, depth), depth)
         return to_sensor(colour, self.camera.grey)
+
+
+#: texels per square of a ChArUco board's texture (its markers' cells span several texels)
+CHARUCO_TEXELS = 64
+
+
+@functools.lru_cache(maxsize=8)
+def _charuco_sat(board) -> np.ndarray:
+    """Summed-area table (rows·n + 1, cols·n + 1) of the black share of a ChArUco board's texels."""
+    black = 1.0 - board.image(CHARUCO_TEXELS).astype(np.float64) / 255.0
+    sat = np.zeros((black.shape[0] + 1, black.shape[1] + 1))
+    sat[1:, 1:] = black.cumsum(0).cumsum(1)
+    return sat
+
+
+def _filtered_texture(board, bx, by, wx, wy):
+    """Box filter (w_x × w_y mm) of a ChArUco board's black share at board points (bx, by).
+
+    The texture is piecewise constant on texels, so its integral is bilinear within a texel: the
+    summed-area table interpolated bilinearly at the footprint's four corners is the exact box
+    filter (outside the squares: the white border, black share 0).
+    """
+    sat = _charuco_sat(board)
+    n = CHARUCO_TEXELS / board.square                       # texels per mm
+    tx = (bx + 0.5 * board.cols * board.square) * n         # texture column (left to right)
+    ty = (0.5 * board.rows * board.square - by) * n         # texture row (top to bottom: y up the image)
+    hx, hy = 0.5 * wx * n, 0.5 * wy * n
+    H, W = sat.shape[0] - 1, sat.shape[1] - 1
+
+    def S(x, y):
+        x = np.clip(np.nan_to_num(x), 0.0, W)
+        y = np.clip(np.nan_to_num(y), 0.0, H)
+        x0 = np.minimum(np.floor(x).astype(np.int64), W - 1)
+        y0 = np.minimum(np.floor(y).astype(np.int64), H - 1)
+        fx, fy = x - x0, y - y0
+        return ((1 - fy) * ((1 - fx) * sat[y0, x0] + fx * sat[y0, x0 + 1])
+                + fy * ((1 - fx) * sat[y0 + 1, x0] + fx * sat[y0 + 1, x0 + 1]))
+    area = (2 * hx) * (2 * hy)
+    with np.errstate(invalid="ignore"):
+        out = (S(tx + hx, ty + hy) - S(tx - hx, ty + hy) - S(tx + hx, ty - hy) + S(tx - hx, ty - hy)) / area
+    return np.where(np.isfinite(out), np.clip(out, 0.0, 1.0), 0.0)
 
 
 def _filtered_box(t, w, half):
@@ -188,12 +243,16 @@ def _write_video(path: Path, frames, camera: Camera, fps: float, codec: str) -> 
             w.release()
 
 
-def render_boards(out, cameras, settings, views: int = 9, extra_floor: int = 2, hand: Board = HAND_BOARD,
-                  floor: Board = FLOOR_BOARD, fps: float = 10.0, progress=None) -> Path:
+def render_boards(out, cameras, settings, views: int = 9, extra_floor: int = 2, hand=HAND_BOARD,
+                  floor=FLOOR_BOARD, fps: float = 10.0, progress=None, partial_every: int | None = None) -> Path:
     """Render the calibration take of ``cameras`` into ``out`` (layout: module docstring); returns ``out``.
 
     ``settings`` is the StudioSettings of the tracking take (room, light, blur, noise, seed, codec).
+    ``hand`` and ``floor`` are checkerboards or ChArUco boards; ``partial_every`` (default: 4 for a
+    ChArUco hand-held board, else 0) makes every k-th hand-held view one the image border cuts.
     """
+    if partial_every is None:
+        partial_every = 4 if getattr(hand, "kind", "") == "charuco" else 0
     out = Path(out)
     cameras = tuple(cameras)
     if views < 3:
@@ -209,7 +268,8 @@ def render_boards(out, cameras, settings, views: int = 9, extra_floor: int = 2, 
             return sensor(bc.image(boards), settings.blur_sigma, settings.noise_sigma,
                           stream(settings.seed, STREAM_BOARDS, key, k))
         hp = hand_poses(cam, hand, views, np.random.default_rng(np.random.SeedSequence(int(settings.seed),
-                                                                                    spawn_key=(STREAM_BOARDS, key))))
+                                                                                    spawn_key=(STREAM_BOARDS, key))),
+                        partial_every=partial_every)
         _write_video(out / "intrinsics" / f"{cam.name}.avi", [shot(k, [(hand, p)]) for k, p in enumerate(hp)],
                      cam, fps, settings.codec)
         _write_video(out / "floor" / f"{cam.name}.avi", [shot(1000 + k, [(floor, p)]) for k, p in enumerate(fl)],
@@ -217,6 +277,7 @@ def render_boards(out, cameras, settings, views: int = 9, extra_floor: int = 2, 
         if progress is not None:
             progress(f"boards: camera {cam.name} ({i + 1}/{len(cameras)})")
     doc = {"board": hand.spec, "floor_board": floor.spec, "views": int(views), "floor_frames": len(fl),
+           "partial_every": int(partial_every),
            "seed": int(settings.seed), "true_cameras": [camera_mapping(c) for c in cameras]}
     with atomic_path(out / BOARDS_FILE) as tmp:
         Path(tmp).write_text(json.dumps(doc, indent=2) + "\n")

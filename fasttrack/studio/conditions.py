@@ -6,7 +6,7 @@ preset of :data:`PRESETS`) and the non-null fields of ``studio.degrade``. Every 
 studio's output bit-identical to a render without conditions (``tests/test_conditions.py``).
 
 Notation: camera k of the rig, frame f of the take (studio.fps), t a time in frames; every draw
-comes from a stream of ``studio.seed`` keyed by the camera's name (``render.camera_key``), so it
+comes from a stream of ``studio.seed`` keyed by the camera's name (``streams.camera_key``), so it
 does not depend on the rig subset or on the frames rendered.
 
 * calibration error (what the tracker is given; the render keeps the true cameras):
@@ -37,8 +37,10 @@ import numpy as np
 
 from ..errors import InputError, RunError
 from ..vision.camera import Camera, perturbed
+from .scene import PLAIN, PLANKS, Scene
+from .streams import camera_key, stream
 
-#: random streams of the conditions (beside render's STREAM_SCENE, STREAM_FRAME, STREAM_PLATE)
+#: random streams of the conditions (beside the studio's STREAM_SCENE, STREAM_FRAME, STREAM_PLATE)
 STREAM_CALIB, STREAM_SYNC, STREAM_GAIN, STREAM_PLATE_GAIN = 11, 12, 13, 14
 #: the room's height (mm), which a pillar reaches (scene.make_scene's default room)
 ROOM_HEIGHT_MM = 3200.0
@@ -188,16 +190,6 @@ def record(c: Conditions, st) -> dict:
 # calibration error and time offsets (per camera, seeded)
 # ----------------------------------------------------------------------------------------------
 
-def _stream(seed, *key):
-    from .render import stream
-    return stream(seed, *key)
-
-
-def _key(name: str) -> int:
-    from .render import camera_key
-    return camera_key(name)
-
-
 def _unit(rng) -> np.ndarray:
     v = rng.standard_normal(3)
     return v / np.linalg.norm(v)
@@ -205,7 +197,7 @@ def _unit(rng) -> np.ndarray:
 
 def calibration_error(camera: Camera, c: Conditions, seed: int) -> tuple[np.ndarray, np.ndarray, float]:
     """(rotation vector (3,) rad in the camera frame, centre offset (3,) mm, focal scale) of ``camera``."""
-    rng = _stream(seed, STREAM_CALIB, _key(camera.name))
+    rng = stream(seed, STREAM_CALIB, camera_key(camera.name))
     axis, direction = _unit(rng), _unit(rng)
     sign = 1.0 if rng.uniform() < 0.5 else -1.0
     return (axis * np.deg2rad(c.calib_rotation_deg), direction * c.calib_centre_mm,
@@ -229,7 +221,7 @@ def time_offsets(cameras, c: Conditions, seed: int) -> np.ndarray:
     if c.time_offset_frames > 0.0:
         for k, cam in enumerate(cameras):
             if k > 0:
-                out[k] = _stream(seed, STREAM_SYNC, _key(cam.name)).uniform(-1.0, 1.0) * c.time_offset_frames
+                out[k] = stream(seed, STREAM_SYNC, camera_key(cam.name)).uniform(-1.0, 1.0) * c.time_offset_frames
     return out
 
 
@@ -247,7 +239,7 @@ def gain(c: Conditions, seed: int, camera: str, frame: int, plate: bool = False)
     if c.lighting_pct != 0.0 and not plate:
         g *= 1.0 + c.lighting_pct / 100.0
     if c.flicker_pct > 0.0:
-        z = _stream(seed, STREAM_PLATE_GAIN if plate else STREAM_GAIN, _key(camera), frame).standard_normal()
+        z = stream(seed, STREAM_PLATE_GAIN if plate else STREAM_GAIN, camera_key(camera), frame).standard_normal()
         g *= 1.0 + c.flicker_pct / 100.0 * z
     return max(g, 0.0)
 
@@ -292,7 +284,6 @@ def check_clear(boxes, bounds: np.ndarray) -> None:
 
 def with_occluders(scene, boxes, c: Conditions):
     """``scene`` with the occluder boxes appended (plain pillars, planked boxes; they cast shadows)."""
-    from .scene import PLAIN, PLANKS, Scene
     if not boxes:
         return scene
     add = np.array([[lo, hi] for _, lo, hi in boxes], dtype=np.float64)

@@ -24,19 +24,21 @@ so results do not depend on the thread count. No randomness inside kernels.
 """
 from __future__ import annotations
 
-import zlib
 
 import cv2
 import numpy as np
 from numba import prange
 
 from .._jit import njit, pjit
+from .conditions import exposure_times, gain, occluder_boxes, resolve, time_offsets, with_occluders
 from .rays import CameraView, _hit_solid
 # reference_mask is re-exported for fasttrack.bench.render (``rd.reference_mask``)
 from .reference import reference_mask  # noqa: F401
+from .rig import VOLUME_TARGET
 from .scene import (SHADOW_EPS_MM, Light, Plate, Scene, _arr, make_scene, render_plate, shadow_corners,
                     to_sensor)
-from .solids import Solids
+from .solids import Solids, at_time
+from .streams import STREAM_FRAME, STREAM_PLATE, STREAM_SCENE, camera_key, stream
 
 
 # ----------------------------------------------------------------------------------------------
@@ -155,6 +157,7 @@ NORMAL_TABLE = None
 def _normal_table() -> np.ndarray:
     global NORMAL_TABLE
     if NORMAL_TABLE is None:
+        # heavy: scipy.special adds ~0.2 s to every start-up that loads the studio; only the sensor needs it
         from scipy.special import ndtri
         NORMAL_TABLE = np.ascontiguousarray(ndtri((np.arange(65536) + 0.5) / 65536.0), dtype=np.float32)
     return NORMAL_TABLE
@@ -201,18 +204,6 @@ def sensor(img: np.ndarray, blur_sigma: float, noise_sigma: float, rng: np.rando
 # the studio renderer (all cameras)
 # ----------------------------------------------------------------------------------------------
 
-STREAM_SCENE, STREAM_FRAME, STREAM_PLATE = 1, 2, 3
-
-
-def stream(seed: int, *key: int) -> np.random.Generator:
-    """The Generator of one random stream (scene, or a camera's frame / plate) derived from ``seed``."""
-    return np.random.default_rng(np.random.SeedSequence(int(seed), spawn_key=tuple(int(k) for k in key)))
-
-
-def camera_key(name: str) -> int:
-    """A stable integer for a camera name (CRC-32), so that a camera's noise does not depend on the rig subset."""
-    return zlib.crc32(name.encode())
-
 
 class Studio:
     """Render a rig's views of an actor: plates once per camera, then frames.
@@ -225,8 +216,6 @@ class Studio:
     """
 
     def __init__(self, cameras, settings, scene: Scene | None = None, conditions=None):
-        from .conditions import occluder_boxes, resolve, time_offsets, with_occluders
-        from .rig import VOLUME_TARGET
         self.settings = settings
         self.conditions = conditions if conditions is not None else resolve(settings)
         self.cameras = tuple(cameras)
@@ -259,8 +248,6 @@ class Studio:
         unoccluded masks (occluders only) render it over the plates without the occluders, at the
         exposure's middle time.
         """
-        from .solids import at_time
-        from .conditions import exposure_times, gain
         st, cond = self.settings, self.conditions
         n = f if frame_number is None else frame_number
         images, masks, opened = [], [], ([] if self.open_plates is not None else None)
@@ -292,7 +279,6 @@ class Studio:
 
     def plate_frames(self, i: int, count: int) -> list[np.ndarray]:
         """``count`` noisy frames of camera ``i``'s empty studio (with the conditions' flicker and noise)."""
-        from .conditions import gain
         st, cond = self.settings, self.conditions
         name = self.cameras[i].name
         key = camera_key(name)

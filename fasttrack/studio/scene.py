@@ -62,6 +62,7 @@ class Scene:
 
 def _smooth_noise(rng, n, sigma):
     """A periodic (n, n) texture: white noise smoothed by a Gaussian of ``sigma`` texels, scaled to [-1, 1]."""
+    # heavy: scipy.ndimage adds ~0.4 s to every start-up that loads the studio; only new scenes need it
     from scipy.ndimage import gaussian_filter
     g = gaussian_filter(rng.standard_normal((n, n)), sigma, mode="wrap")
     return g / max(np.abs(g).max(), 1e-12)

@@ -28,11 +28,12 @@ from ..take import (RIG_FILE, TRUTH_FILE, Take, Truth, calibration_paths, plate_
                     read_video, rig_document, video_path, write_truth)
 from ..take.truth import BODY_FIELDS, FORMAT
 from ..vision.calibration import camera_mapping, write_camera
-from .conditions import CLEARANCE_MM
+from .conditions import (CLEARANCE_MM, calibration_error, check_clear, describe, given_cameras, is_clean,
+                         record, resolve, scaled_body)
 from .render import Studio
-from .rig import Rig
+from .rig import VOLUME_TARGET, Rig, load_rig
 from .settings import ClothingSettings
-from .solids import Solids
+from .solids import Solids, concat, inflated, translated
 from .video import STORE_CODEC, _video_out, contact_sheet, write_image
 
 __all__ = ["write_take", "render_take", "load_take_folder", "StudioTake", "Truth", "read_truth", "write_truth",
@@ -73,8 +74,6 @@ def write_take(out, rig: Rig, settings, solids: Solids, truth: Truth, progress=N
     records the conditions, the drawn errors and offsets, the codec's PSNR and the occluded share.
     ``distractor``: a second actor's solids (same frames), rendered but never in the truth or masks.
     """
-    from .solids import concat
-    from .conditions import check_clear, given_cameras, is_clean, record, scaled_body
     out = Path(out)
     if solids.n_frames != truth.n_frames:
         raise ValueError(f"solids have {solids.n_frames} frames, truth {truth.n_frames}")
@@ -161,7 +160,6 @@ def conditions_record(cond, settings, rig: Rig, given, truth: Truth, studio: Stu
     ``video_psnr_db`` / ``plate_psnr_db``: PSNR of the middle frame / first plate after the codec;
     ``occluded_share``: the share of the actor's unoccluded pixels the occluders hide (all frames).
     """
-    from .conditions import calibration_error, record
     rec = record(cond, settings)
     names = [c.name for c in rig.cameras]
     if any(a is not b for a, b in zip(rig.cameras, given)):
@@ -190,7 +188,6 @@ def conditions_record(cond, settings, rig: Rig, given, truth: Truth, studio: Stu
 
 def describe_lines(cond, settings, rec: dict) -> tuple[str, ...]:
     """The contact sheet's lines of the conditions, with the measured figures (PSNR, occluded share)."""
-    from .conditions import describe
     lines = list(describe(cond, settings))
     if "video_psnr_db" in rec:
         v = [x for x in rec["video_psnr_db"].values() if np.isfinite(x)]
@@ -238,7 +235,6 @@ def shifted_truth(truth: Truth, offset) -> Truth:
 
 def studio_rig(settings, base=None) -> Rig:
     """The rig of a ``studio:`` section: preset or file, camera subset, image size, fps."""
-    from .rig import load_rig
     spec = str(settings.rig_file) if settings.rig_file is not None else settings.rig
     rig = load_rig(spec, base=base, fps=settings.fps)
     unknown = [n for n in settings.cameras if n not in rig.names]
@@ -248,7 +244,6 @@ def studio_rig(settings, base=None) -> Rig:
     rig = rig.select(settings.cameras)
     if settings.image_size is not None:
         rig = rig.resized(*settings.image_size)
-    from .conditions import resolve
     if resolve(settings).grey:                 # the conditions' grey sensors
         rig = replace(rig, cameras=tuple(replace(c, grey=True) for c in rig.cameras))
     return rig
@@ -260,9 +255,9 @@ def distractor_solids(cond, fps: float, n_frames: int) -> Solids | None:
     centred on ``distractor_offset_mm``, in clothes other than the actor's."""
     if cond.distractor is None:
         return None
+    # start-up: the mocap stack and the actor load when a take is rendered, not when one is tracked
     from ..motion.skeleton import read_mocap, resample
     from .actor import actor_from_clip
-    from .solids import translated
     clip = resample(read_mocap(cond.distractor), fps)
     start = int(cond.distractor_start)
     if start >= clip.n_frames:
@@ -279,6 +274,7 @@ def distractor_solids(cond, fps: float, n_frames: int) -> Solids | None:
 
 def _part_clip(cfg, seq, where: str, fps: float, cap: int | None):
     """One take of the config read (T-pose dropped), resampled to ``fps`` and cut to start:stop (and ``cap``)."""
+    # start-up: the mocap stack loads when a take is rendered
     from ..motion.skeleton import read_mocap, resample
     clip = resample(read_mocap(seq.file, seq.skeleton), fps)
     start = int(seq.start)
@@ -305,11 +301,10 @@ def render_take(cfg, out=None, progress=None, frames: int | None = None) -> Take
     with ``blend`` frames, ``data.blend`` when the join gives none, or ``method: phase``); the truth carries the parts' segments and
     ``synthetic = True``.
     """
+    # start-up: the mocap stack and the actor load when a take is rendered, not when one is tracked
     from ..motion.join import join_spec_clips
     from ..motion.retarget import retarget
     from .actor import actor_from_clip
-    from .solids import translated
-    from .rig import VOLUME_TARGET
     st = cfg.studio
     joins = tuple(getattr(cfg.data, "join", ()) or ())
     if not cfg.data.test and not joins:
@@ -334,6 +329,7 @@ def render_take(cfg, out=None, progress=None, frames: int | None = None) -> Take
         name, source, label, synthetic = seq.name or Path(seq.file).stem, str(seq.file), seq.label, False
         segments = ((seq.label, 0, sub.n_frames),)
         if getattr(seq, "labels", None) is not None:     # per-frame labels from a file
+            # start-up: the mocap stack loads when a take is rendered
             from ..motion.labels import spec_segments, take_frames
             segments = spec_segments(seq, st.fps, start, stop, take_frames(seq, st.fps), "data.test[0]")
         what = f"{Path(seq.file).name} frames {start}:{stop}"
@@ -346,8 +342,6 @@ def render_take(cfg, out=None, progress=None, frames: int | None = None) -> Take
                   body=ret.body, joint_names=tuple(sub.skeleton.names), joint_positions=P, source=source,
                   seed=int(st.seed), frame_start=start, residual_mm=float(ret.residual_mm), label=label,
                   segments=tuple(segments), synthetic=synthetic)
-    from .solids import inflated
-    from .conditions import resolve
     cond = resolve(st)
     solids = inflated(actor_from_clip(sub, st.clothing), cond.clothing_margin_mm)
     if st.center:

@@ -13,6 +13,7 @@ import numpy as np
 from ..errors import RunError
 from ..io import atomic_path
 from ..vision.camera import Camera
+from .conditions import jpeg_round_trip, mp4v_round_trip, psnr
 
 
 SHEET_SCALE = 0.5          # contact-sheet tiles are the images at this scale
@@ -57,7 +58,6 @@ class _LossyOut:
         self.count = 0
 
     def write(self, img: np.ndarray) -> None:
-        from .conditions import jpeg_round_trip, psnr
         if self.cond.video_codec == "MJPG":
             dec = jpeg_round_trip(img, self.cond.jpeg_quality)
             if self.count == self.probe:
@@ -68,7 +68,6 @@ class _LossyOut:
         self.count += 1
 
     def finish(self) -> None:
-        from .conditions import mp4v_round_trip, psnr
         if self.held:
             dec = mp4v_round_trip(self.held, self.fps)
             k = min(self.probe, len(dec) - 1)

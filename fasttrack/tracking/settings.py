@@ -39,6 +39,7 @@ from typing import ClassVar, Literal, Optional, Union
 
 import numpy as np
 
+from ..body.model import DOF_AXIS
 from ..body.settings import BodySettings
 from ..config import bounded
 
@@ -60,7 +61,6 @@ class DiffusionSettings:
 
     def std(self) -> np.ndarray:
         """σ (40,) in the DOF layout of fasttrack.body.model: position where DOF_AXIS ≥ 3, else angle."""
-        from ..body.model import DOF_AXIS
         return np.where(DOF_AXIS >= 3, float(self.position), float(self.angle)).astype(np.float64)
 
 

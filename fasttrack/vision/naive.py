@@ -20,6 +20,7 @@ import math
 import cv2
 import numpy as np
 
+from ..body.kinematics import pose_cones
 from .camera import Camera
 from .likelihood import FrameObservation
 from .outline import Outlines, check_cones, cone_outlines, ellipse_table
@@ -259,7 +260,6 @@ def make_synthetic_observation(poses, body, cameras, scale: float = 0.5, ellipse
     the mask (×255); edge_dt: cv2.distanceTransform (L2, 5×5) of the non-edge pixels, truncated at
     ``dt_max``. Returns one FrameObservation for a single pose, a list for (F, 40).
     """
-    from ..body.kinematics import pose_cones
     poses = np.asarray(poses, dtype=np.float64)
     single = poses.ndim == 1
     poses = np.atleast_2d(poses)

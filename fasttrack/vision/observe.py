@@ -39,12 +39,12 @@ from ..errors import InputError
 from ..io import atomic_path
 from .background import BackgroundModel, check_settings
 from .camera import Camera
+from .likelihood import FrameObservation
 
 
 def _frame_observation_class():
     """``fasttrack.vision.likelihood.FrameObservation``, imported lazily (the likelihood module
     compiles its kernels on import and may itself import this module)."""
-    from .likelihood import FrameObservation
     return FrameObservation
 
 
