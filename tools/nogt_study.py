@@ -61,7 +61,7 @@ def main(argv):
         print(f"{p.stem}: mean {e.mean():.1f} mm, frame {fr[0]}: {e[0]:.1f}, frame {fr[-1]}: {e[-1]:.1f}, "
               f"lost frames {int(lost.sum())}, re-initialised {int(reinit.sum())}x")
     for meth, v in rows.items():
-        print(f"{meth}: {np.mean(v):.1f} ± {np.std(v):.1f} mm over {len(v)} runs")
+        print(f"{meth}: {np.mean(v):.1f} ± {np.std(v, ddof=1) if len(v) > 1 else 0.0:.1f} mm over {len(v)} runs (std ddof 1)")
     return 0
 
 

@@ -88,6 +88,8 @@ def start_lines(start: dict, picture: str | None = None) -> list[str]:
             ["Log-likelihood of the start", f"{float(start['score']):.2f}"],
             ["Best facing the other way", f"{float(start['opposite']):.2f}"],
             ["Travel of the foreground", f"{float(start['travel']):.1f} mm/frame"]]
+    if start.get("body_estimated"):
+        rows[2] = ["Body height", f"{float(start['body_stature']):.0f} mm (estimated: below)"]
     out = ["## Start (automatic search)", ""] + _table(["", "Chosen"], rows) + [""]
     if picture:
         out += [f"![The start over each camera]({picture})", ""]
