@@ -1,11 +1,17 @@
-"""Calibrating a rig from images of a checkerboard: intrinsics and distortion per camera, then every
-camera's pose in one world frame from a board laid on the floor.
+"""Calibrating a rig from images of a board: intrinsics and distortion per camera, then every
+camera's pose in one world frame from a board laid on the floor, then a bundle adjustment.
 
-Board (:class:`Board`, spec ``COLSxROWSxSQUARE``, e.g. ``9x6x70``): ``cols × rows`` inner corners
-(one count odd, the other even, so that a half turn of the board changes the colour of its corner
-square), squares of ``square`` mm, the square diagonally outside corner 0 black. Board frame:
-corner (i, j) at ``((i − (cols−1)/2)·s, (j − (rows−1)/2)·s, 0)`` — the origin is the centre of the
-corner grid, x along a row, y across rows, z = x × y out of the printed face.
+Boards (:func:`parse_board`): a checkerboard (:class:`Board`, spec ``COLSxROWSxSQUARE``, e.g.
+``9x6x70``) or a ChArUco board (:class:`~fasttrack.vision.charuco.CharucoBoard`, spec
+``charuco:COLSxROWSxSQUARE[xMARKER][:DICT]``), which is found in part where the image border cuts
+it. Both give a view as (corner ids, corners px) (``board.detect``) and their corners' board-frame
+positions (``board.object_points(ids)``); a checkerboard view holds all its corners.
+
+Checkerboard: ``cols × rows`` inner corners (one count odd, the other even, so that a half turn of
+the board changes the colour of its corner square), squares of ``square`` mm, the square
+diagonally outside corner 0 black. Board frame: corner (i, j) at ``((i − (cols−1)/2)·s,
+(j − (rows−1)/2)·s, 0)`` — the origin is the centre of the corner grid, x along a row, y across
+rows, z = x × y out of the printed face.
 
 Detection (:func:`detect_board`): OpenCV's ``findChessboardCorners`` and ``cornerSubPix``
 (``findChessboardCornersSB`` as the fallback), then the corner order is made the board's own: a
@@ -14,9 +20,10 @@ the board towards the camera), so a mirrored order is flipped along its rows, an
 order (the image at c₀ + ½(c₀ − c_{cols+1}), the outer corner square, is light) is reversed. The
 same corner then has the same index in every camera.
 
-Intrinsics (:func:`calibrate_intrinsics`): ``cv2.calibrateCamera`` on the detected views — K with
-fx, fy, cx, cy and no skew, distortion (k1, k2, p1, p2) with k3 fixed at 0 unless asked for
-(:data:`FIX_K3`). RMS reprojection error in pixels over all corners.
+Intrinsics (:func:`calibrate_intrinsics`): ``cv2.calibrateCamera`` on the detected views (a
+ChArUco view with the corners it shows) — K with fx, fy, cx, cy and no skew, distortion
+(k1, k2, p1, p2) with k3 fixed at 0 unless asked for (:data:`FIX_K3`). RMS reprojection error in
+pixels over all corners.
 
 World frame (:func:`camera_poses`): the floor views are synchronised frames (frame k of every
 camera at the same instant). Frame 0 holds the board lying on the floor; its board frame is the
@@ -24,7 +31,9 @@ world (Z up, mm, origin at the board's centre): a camera that sees it gets ``R, 
 ``cv2.solvePnP`` directly (``X_c = R X_w + T``). A camera that does not is chained: the first
 frame it shares with a posed camera gives the board's world pose B (from the posed camera's view),
 and then its own PnP view of that board gives ``R = R_b,cam · R_Bᵀ``, ``T = t_b,cam − R T_B``.
-A camera that shares no frame with any posed camera is a one-line error.
+A camera that shares no frame with any posed camera is a one-line error. Then
+:func:`~fasttrack.vision.bundle.bundle_adjust` refines all poses (and the floor boards' poses of
+frames k ≥ 1; ``bundle="full"`` also the intrinsics) jointly over every floor frame.
 """
 from __future__ import annotations
 
@@ -36,10 +45,11 @@ import cv2
 import numpy as np
 
 from ..errors import InputError
+from .calib_views import (IMAGE_SUFFIXES, VIDEO_SUFFIXES, _files, _spaced, camera_sources, image_size,  # noqa: F401
+                          is_grey, read_views)
 from .camera import Camera
+from .charuco import CharucoBoard
 
-IMAGE_SUFFIXES = (".png", ".jpg", ".jpeg", ".bmp", ".tif", ".tiff", ".pgm", ".ppm")
-VIDEO_SUFFIXES = (".avi", ".mp4", ".mov", ".mkv", ".mpg", ".mpeg", ".m4v")
 #: calibrateCamera flags: k3 fixed at 0 (mild lenses; a free k3 over-fits few views)
 FIX_K3 = True
 #: at most this many views per camera go into calibrateCamera (evenly spaced among the detections)
@@ -74,20 +84,32 @@ class Board:
         except ValueError as e:
             raise InputError(f"{where} {spec!r}: {e}") from None
 
+    kind = "checkerboard"
+
     @property
     def spec(self) -> str:
         return f"{self.cols}x{self.rows}x{self.square:g}"
 
     @property
+    def describe(self) -> str:
+        return f"{self.cols}x{self.rows} checkerboard"
+
+    def detect(self, img: np.ndarray):
+        """(ids, corners (n, 2) px) of the whole board in ``img`` (ids 0..n−1), or None (:func:`detect_board`)."""
+        c = detect_board(img, self)
+        return None if c is None else (np.arange(self.n_corners), c)
+
+    @property
     def n_corners(self) -> int:
         return self.cols * self.rows
 
-    def object_points(self) -> np.ndarray:
-        """Corner positions (cols·rows, 3) in the board frame, mm, row by row (i fastest)."""
+    def object_points(self, ids=None) -> np.ndarray:
+        """Corner positions (cols·rows, 3) in the board frame, mm, row by row (i fastest); or those of ``ids``."""
         i, j = np.meshgrid(np.arange(self.cols), np.arange(self.rows))
         x = (i.ravel() - (self.cols - 1) / 2.0) * self.square
         y = (j.ravel() - (self.rows - 1) / 2.0) * self.square
-        return np.stack([x, y, np.zeros_like(x)], axis=1)
+        pts = np.stack([x, y, np.zeros_like(x)], axis=1).astype(np.float64)
+        return pts if ids is None else pts[np.asarray(ids, dtype=np.int64)]
 
     def is_black(self, x, y) -> np.ndarray:
         """True where board-frame point (x, y) mm lies on a black square (the square outside corner 0 is black)."""
@@ -98,6 +120,22 @@ class Board:
     def extent(self, margin: float = 1.0) -> tuple[float, float]:
         """Half widths (x, y) mm of the printed board: the squares plus ``margin`` squares of white border."""
         return ((self.cols + 1) / 2.0 + margin) * self.square, ((self.rows + 1) / 2.0 + margin) * self.square
+
+
+def parse_board(spec: str, where: str = "--board"):
+    """A board spec: ``COLSxROWSxSQUARE`` (a checkerboard, inner corners) or ``charuco:COLSxROWSxSQUARE…``."""
+    if str(spec).strip().lower().startswith("charuco"):
+        return CharucoBoard.parse(spec, where)
+    return Board.parse(spec, where)
+
+
+def as_view(view, board):
+    """A view (ids, corners) from None, a whole board's corners (n, 2) or (ids, corners)."""
+    if view is None:
+        return None
+    if isinstance(view, tuple):
+        return np.asarray(view[0], dtype=np.int64), np.asarray(view[1], dtype=np.float64)
+    return np.arange(board.n_corners), np.asarray(view, dtype=np.float64).reshape(-1, 2)
 
 
 # ----------------------------------------------------------------------------------------------
@@ -157,99 +195,16 @@ def _sample(g: np.ndarray, p) -> float:
 
 
 # ----------------------------------------------------------------------------------------------
-# reading views
-# ----------------------------------------------------------------------------------------------
-
-def camera_sources(folder: Path) -> dict[str, Path]:
-    """Camera name → its video file or image folder in ``folder`` (``<cam>.avi`` …, ``<cam>.png`` …, ``<cam>/``)."""
-    out: dict[str, Path] = {}
-    if not folder.is_dir():
-        return out
-    for p in sorted(folder.iterdir()):
-        if p.name.startswith("."):
-            continue
-        if p.is_dir() or p.suffix.lower() in VIDEO_SUFFIXES + IMAGE_SUFFIXES:
-            out.setdefault(p.stem if p.is_file() else p.name, p)
-    return out
-
-
-def read_views(source: Path, max_frames: int | None = None) -> tuple[list[np.ndarray], list[str]]:
-    """The frames of a video, an image file or an image folder (sorted names), with a label per frame."""
-    if source.is_dir():
-        files = sorted(p for p in source.iterdir() if p.suffix.lower() in IMAGE_SUFFIXES and not p.name.startswith("."))
-        if not files:
-            raise InputError(f"{source}: no images ({', '.join(IMAGE_SUFFIXES)}); put the board photos of this "
-                             f"camera here")
-        imgs, labels = [], []
-        for p in _spaced(files, max_frames):
-            img = cv2.imread(str(p), cv2.IMREAD_UNCHANGED)
-            if img is None:
-                raise InputError(f"{p}: cannot read the image (damaged or not an image)")
-            imgs.append(_as_8bit(img, p))
-            labels.append(str(p))
-        return imgs, labels
-    if source.suffix.lower() in IMAGE_SUFFIXES:
-        img = cv2.imread(str(source), cv2.IMREAD_UNCHANGED)
-        if img is None:
-            raise InputError(f"{source}: cannot read the image (damaged or not an image)")
-        return [_as_8bit(img, source)], [str(source)]
-    cap = cv2.VideoCapture(str(source))
-    if not cap.isOpened():
-        raise InputError(f"{source}: cannot open the video (damaged or an unsupported codec)")
-    frames = []
-    try:
-        while True:
-            ok, img = cap.read()
-            if not ok:
-                break
-            frames.append(img)
-    finally:
-        cap.release()
-    if not frames:
-        raise InputError(f"{source}: the video holds no frames")
-    idx = _spaced(list(range(len(frames))), max_frames)
-    return [frames[i] for i in idx], [f"{source} frame {i}" for i in idx]
-
-
-def _spaced(items: list, n: int | None) -> list:
-    if n is None or len(items) <= n:
-        return list(items)
-    return [items[int(k)] for k in np.round(np.linspace(0, len(items) - 1, n)).astype(int)]
-
-
-def _as_8bit(img: np.ndarray, path) -> np.ndarray:
-    if img.dtype != np.uint8:
-        raise InputError(f"{path}: {img.dtype} image; give 8-bit images")
-    if img.ndim == 3 and img.shape[2] == 4:
-        img = img[..., :3]
-    return img
-
-
-def is_grey(images) -> bool:
-    """True when every image is single-channel or has three equal channels (a monochrome camera)."""
-    for img in images:
-        if img.ndim == 3 and not (np.array_equal(img[..., 0], img[..., 1]) and np.array_equal(img[..., 1], img[..., 2])):
-            return False
-    return True
-
-
-def image_size(camera: str, images, labels) -> tuple[int, int]:
-    """(width, height) shared by all ``images`` of ``camera`` (one-line InputError naming the odd file)."""
-    w0, h0 = images[0].shape[1], images[0].shape[0]
-    for img, lab in zip(images, labels):
-        if (img.shape[1], img.shape[0]) != (w0, h0):
-            raise InputError(f"{lab}: camera {camera}: image is {img.shape[1]}x{img.shape[0]}, but {labels[0]} is "
-                             f"{w0}x{h0}; every view of a camera must have the same size")
-    return w0, h0
-
-
-# ----------------------------------------------------------------------------------------------
 # intrinsics
 # ----------------------------------------------------------------------------------------------
 
 @dataclass
 class Intrinsics:
-    """One camera's intrinsic calibration: K (3,3), distortion (5,), RMS px, views used / offered."""
+    """One camera's intrinsic calibration: K (3,3), distortion (5,), RMS px, views used / offered.
+
+    ``views`` holds the (ids, corners) of the views used and ``rvecs``/``tvecs`` their board poses
+    (board → camera), which the bundle adjustment starts from.
+    """
     name: str
     width: int
     height: int
@@ -260,46 +215,54 @@ class Intrinsics:
     offered: int
     grey: bool = False
     labels: list = field(default_factory=list)
+    views: list = field(default_factory=list)
+    rvecs: list = field(default_factory=list)
+    tvecs: list = field(default_factory=list)
+    partial: int = 0
 
 
-def calibrate_intrinsics(name: str, images, labels, board: Board, fix_k3: bool = FIX_K3,
+def _repeat(view, found) -> bool:
+    """True when ``view`` shows its corners within REPEAT_PX (median) of where an earlier view had them."""
+    ids, uv = view
+    for fids, fuv in found:
+        common, a, b = np.intersect1d(ids, fids, return_indices=True)
+        if len(common) >= 0.5 * max(len(ids), len(fids)) and \
+                float(np.median(np.linalg.norm(uv[a] - fuv[b], axis=1))) < REPEAT_PX:
+            return True
+    return False
+
+
+def calibrate_intrinsics(name: str, images, labels, board, fix_k3: bool = FIX_K3,
                          max_views: int = MAX_VIEWS) -> Intrinsics:
     """K and distortion of camera ``name`` from its board views (module docstring)."""
     W, H = image_size(name, images, labels)
     found, used_labels = [], []
     for img, lab in zip(images, labels):
-        c = detect_board(img, board)
-        if c is None:
+        v = board.detect(img)
+        if v is None or _repeat(v, found):
             continue
-        if found and min(float(np.median(np.linalg.norm(c - f, axis=1))) for f in found) < REPEAT_PX:
-            continue
-        found.append(c)
+        found.append(v)
         used_labels.append(lab)
     if not found:
-        raise InputError(f"camera {name}: the {board.cols}x{board.rows} board is found in none of its "
-                         f"{len(images)} views ({_files(labels)}); check the board size (inner corners) or the "
+        raise InputError(f"camera {name}: the {board.describe} board is found in none of its "
+                         f"{len(images)} views ({_files(labels)}); check the board spec ({board.spec}) or the "
                          f"images")
     if len(found) < 3:
         raise InputError(f"camera {name}: the board is found in only {len(found)} of {len(images)} views "
                          f"({_files(labels)}); calibration needs at least 3 views, tilted and spread over the image")
     keep = _spaced(list(range(len(found))), max_views)
-    obj = [board.object_points().astype(np.float32) for _ in keep]
-    img_pts = [found[k].astype(np.float32).reshape(-1, 1, 2) for k in keep]
+    obj = [board.object_points(found[k][0]).astype(np.float32) for k in keep]
+    img_pts = [found[k][1].astype(np.float32).reshape(-1, 1, 2) for k in keep]
     flags = cv2.CALIB_FIX_K3 if fix_k3 else 0
-    rms, K, dist, _, _ = cv2.calibrateCamera(obj, img_pts, (W, H), None, None, flags=flags,
-                                             criteria=(cv2.TERM_CRITERIA_EPS + cv2.TERM_CRITERIA_MAX_ITER, 200, 1e-12))
+    rms, K, dist, rvecs, tvecs = cv2.calibrateCamera(
+        obj, img_pts, (W, H), None, None, flags=flags,
+        criteria=(cv2.TERM_CRITERIA_EPS + cv2.TERM_CRITERIA_MAX_ITER, 200, 1e-12))
     d = np.zeros(5)
     d[:min(5, dist.size)] = dist.ravel()[:5]
+    partial = sum(len(found[k][0]) < board.n_corners for k in keep)
     return Intrinsics(name, W, H, K, d, float(rms), len(keep), len(images), is_grey(images),
-                      [used_labels[k] for k in keep])
-
-
-def _files(labels) -> str:
-    srcs = sorted({lab.split(" frame ")[0] for lab in labels})
-    if len(srcs) == 1 and len(labels) > 1 and Path(srcs[0]).parent.exists():
-        return srcs[0]
-    shown = srcs[:3]
-    return ", ".join(shown) + (f" and {len(srcs) - 3} more" if len(srcs) > 3 else "")
+                      [used_labels[k] for k in keep], [found[k] for k in keep],
+                      [np.ravel(r) for r in rvecs], [np.ravel(t) for t in tvecs], partial)
 
 
 # ----------------------------------------------------------------------------------------------
@@ -315,9 +278,13 @@ class Pose:
     rms: float
 
 
-def board_pose(corners: np.ndarray, board: Board, intr: Intrinsics) -> tuple[np.ndarray, np.ndarray, float]:
-    """(R, t, rms px) of the board in the camera: X_c = R X_board + t (cv2.solvePnP, iterative)."""
-    obj = board.object_points()
+def board_pose(corners, board, intr: Intrinsics, ids=None) -> tuple[np.ndarray, np.ndarray, float]:
+    """(R, t, rms px) of the board in the camera: X_c = R X_board + t (cv2.solvePnP, iterative).
+
+    ``corners`` (n, 2) are the board's corners ``ids`` (default: all of them, in order).
+    """
+    obj = board.object_points(ids)
+    corners = np.asarray(corners, dtype=np.float64).reshape(-1, 2)
     ok, rvec, tvec = cv2.solvePnP(obj, corners, intr.K, intr.dist, flags=cv2.SOLVEPNP_ITERATIVE)
     if not ok:
         ok, rvec, tvec = cv2.solvePnP(obj, corners, intr.K, intr.dist, flags=cv2.SOLVEPNP_IPPE)
@@ -327,22 +294,28 @@ def board_pose(corners: np.ndarray, board: Board, intr: Intrinsics) -> tuple[np.
     return cv2.Rodrigues(rvec)[0], tvec.ravel(), rms
 
 
-def camera_poses(views: dict[str, list], labels: dict[str, list], board: Board,
-                 intrinsics: dict[str, Intrinsics]) -> dict[str, Pose]:
-    """Every camera's world pose from synchronised floor views (``views[cam][k]``: corners or None; module docstring)."""
+def camera_poses(views: dict[str, list], labels: dict[str, list], board,
+                 intrinsics: dict[str, Intrinsics], board_world: dict | None = None) -> dict[str, Pose]:
+    """Every camera's world pose from synchronised floor views (module docstring).
+
+    ``views[cam][k]``: None, the board's corners (n, 2) or (ids, corners). ``board_world`` (optional,
+    filled in): floor frame → the board's world pose (R, T) used to chain.
+    """
     names = list(views)
     n = max(len(v) for v in views.values())
-    det = {c: list(views[c]) + [None] * (n - len(views[c])) for c in names}
+    det = {c: [as_view(v, board) for v in views[c]] + [None] * (n - len(views[c])) for c in names}
     poses: dict[str, Pose] = {}
-    board_world: dict[int, tuple[np.ndarray, np.ndarray]] = {0: (np.eye(3), np.zeros(3))}
+    if board_world is None:
+        board_world = {}
+    board_world[0] = (np.eye(3), np.zeros(3))
     for c in names:
         if det[c][0] is not None:
-            R, t, rms = board_pose(det[c][0], board, intrinsics[c])
+            R, t, rms = board_pose(det[c][0][1], board, intrinsics[c], det[c][0][0])
             poses[c] = Pose(R, t, "floor board", rms)
     if not poses:
         raise InputError(f"the floor board (frame 0 of the floor views) is found in no camera "
-                         f"({', '.join(_files(labels[c][:1]) for c in names)}); lay the {board.cols}x{board.rows} "
-                         f"board flat where the cameras see it")
+                         f"({', '.join(_files(labels[c][:1]) for c in names)}); lay the {board.describe} "
+                         f"board ({board.spec}) flat where the cameras see it")
     changed = True
     while changed and len(poses) < len(names):
         changed = False
@@ -356,14 +329,12 @@ def camera_poses(views: dict[str, list], labels: dict[str, list], board: Board,
                     ref = next((r for r in poses if det[r][k] is not None), None)
                     if ref is None:
                         continue
-                    Rb, tb, _ = board_pose(det[ref][k], board, intrinsics[ref])
-                    P = poses[ref]                       # board → world: X_w = Rᵀ (R_b X + t_b − T)
-                    board_world[k] = (P.R.T @ Rb, P.R.T @ (tb - P.T))
+                    _board_world(board_world, k, det[ref][k], board, intrinsics[ref], poses[ref])
                     chain = ref
                 else:
                     chain = "the board"
                 RB, TB = board_world[k]
-                Rc, tc, rms = board_pose(det[c][k], board, intrinsics[c])
+                Rc, tc, rms = board_pose(det[c][k][1], board, intrinsics[c], det[c][k][0])
                 R = Rc @ RB.T
                 poses[c] = Pose(R, tc - R @ TB, f"chained via floor frame {k} ({chain})", rms)
                 changed = True
@@ -375,7 +346,18 @@ def camera_poses(views: dict[str, list], labels: dict[str, list], board: Board,
         raise InputError(f"camera {c}: shares no floor view with a camera of known pose (it sees the board in "
                          f"frames {seen or 'none'} of {_files(labels[c])}); record a frame where it and a camera "
                          f"that sees the floor board both see the board")
+    for k in range(1, n):                         # every later frame a posed camera sees: the bundle's start
+        if k not in board_world:
+            ref = next((r for r in names if det[r][k] is not None), None)
+            if ref is not None:
+                _board_world(board_world, k, det[ref][k], board, intrinsics[ref], poses[ref])
     return poses
+
+
+def _board_world(board_world, k, view, board, intr, pose) -> None:
+    """The board's world pose in floor frame k from a posed camera's view: X_w = Rᵀ (R_b X + t_b − T)."""
+    Rb, tb, _ = board_pose(view[1], board, intr, view[0])
+    board_world[k] = (pose.R.T @ Rb, pose.R.T @ (tb - pose.T))
 
 
 def to_camera(intr: Intrinsics, pose: Pose) -> Camera:
@@ -399,9 +381,16 @@ class CameraResult:
     pose: Pose
 
 
-def calibrate_folder(folder, board: Board, floor_board: Board | None = None, max_views: int = MAX_VIEWS,
-                     progress=None) -> list[CameraResult]:
-    """Calibrate every camera of a calibration folder (``intrinsics/<cam>``, ``floor/<cam>``; module docstring)."""
+def calibrate_folder(folder, board, floor_board=None, max_views: int = MAX_VIEWS, progress=None,
+                     bundle: str = "full", report=None) -> list[CameraResult]:
+    """Calibrate every camera of a calibration folder (``intrinsics/<cam>``, ``floor/<cam>``; module docstring).
+
+    ``bundle``: ``full`` (poses, floor boards and intrinsics refined jointly with the hand-held views),
+    ``poses`` (the intrinsics kept) or ``none`` (:mod:`fasttrack.vision.bundle`). ``report`` (a dict,
+    optional) receives the bundle adjustment's figures.
+    """
+    # the bundle adjustment loads scipy (only when calibrating)
+    from .bundle import bundle_adjust
     folder = Path(folder)
     floor_board = floor_board or board
     if not folder.is_dir():
@@ -432,13 +421,21 @@ def calibrate_folder(folder, board: Board, floor_board: Board | None = None, max
         if (w, h) != (intr[c].width, intr[c].height):
             raise InputError(f"{floor_src[c]}: camera {c}: floor view is {w}x{h} but its board views "
                              f"({src}) are {intr[c].width}x{intr[c].height}; record both at the camera's size")
-        views[c] = [detect_board(im, floor_board) for im in fimgs]
+        views[c] = [floor_board.detect(im) for im in fimgs]
         labels[c] = flabs
         if progress is not None:
+            part = f", {intr[c].partial} partial" if intr[c].partial else ""
             progress(f"calibrate: {c}: intrinsics RMS {intr[c].rms:.3f} px ({intr[c].used} of "
-                     f"{intr[c].offered} views); floor board in {sum(v is not None for v in views[c])} of "
+                     f"{intr[c].offered} views{part}); floor board in {sum(v is not None for v in views[c])} of "
                      f"{len(fimgs)} floor frames")
-    poses = camera_poses(views, labels, floor_board, intr)
+    board_world: dict = {}
+    poses = camera_poses(views, labels, floor_board, intr, board_world)
+    if bundle != "none":
+        result = bundle_adjust(intr, poses, views, board_world, floor_board, board,
+                               refine_intrinsics=bundle == "full")
+        intr, poses = result.intrinsics, result.poses
+        if report is not None:
+            report["bundle"] = result
     return [CameraResult(to_camera(intr[c], poses[c]), intr[c], poses[c]) for c in intr_src]
 
 
