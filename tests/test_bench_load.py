@@ -142,3 +142,14 @@ def test_startup_copies_the_artefacts_a_track_reads(tmp_path):
     assert os.stat(dst / "models" / "m.h5").st_mtime == os.stat(src / "models" / "m.h5").st_mtime
     assert not _copy_artefacts(tmp_path / "nothing", tmp_path / "dst2")
     assert not _copy_artefacts(None, tmp_path / "dst3")
+
+
+def test_busy_machine_tool_refuses_an_unknown_mode(capsys):
+    import importlib.util
+    from pathlib import Path
+    spec = importlib.util.spec_from_file_location(
+        "busy_machine", Path(__file__).resolve().parents[1] / "tools" / "busy_machine.py")
+    tool = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(tool)
+    assert tool.main(["--modes", "spin-forever", "--rounds", "1", "--inner", "1"]) == 1
+    assert "spin-forever: failed" in capsys.readouterr().err
