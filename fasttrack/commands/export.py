@@ -1,4 +1,4 @@
-"""``fasttrack export RUN --method M [--run R] --format bvh|csv|npz|video``: a tracked motion for other tools.
+"""``fasttrack export RUN --method M [--run R] --format bvh|csv|npz|video|grid``: a tracked motion for other tools.
 
 ``RUN`` is a run folder (a config's ``output``: ``jobs/<method>__<cameras>__s<seed>.h5``). The job
 is the method's run ``R`` (0-based, in seed order; default 0) on its camera set (``--cameras``
@@ -8,8 +8,10 @@ studio take's own, else ``tracker.body_height`` of the job's config), the frame 
 Formats (:mod:`fasttrack.evaluation.export`): ``bvh`` the 40-DoF motion as a BVH of the body
 model; ``csv`` the 15 markers and 40 joint angles per frame; ``npz`` both as arrays (and the true
 markers where the take has them); ``video`` an mp4 of the skeleton from a slowly orbiting
-viewpoint (:mod:`fasttrack.evaluation.view3d`; the truth beside it where known), linked from the
-run's report.md. Output: ``--out FILE``, default ``RUN/export/<method>_s<seed>.<ext>``.
+viewpoint (:mod:`fasttrack.evaluation.view3d`; the truth beside it where known), ``grid`` an mp4 of
+every camera side by side with the estimate's overlay (and the true markers where known;
+:mod:`fasttrack.evaluation.grid`), both linked from the run's report.md. Output: ``--out FILE``,
+default ``RUN/export/<method>_s<seed>.<ext>`` (the grid ``<method>_s<seed>_grid.mp4``).
 """
 from __future__ import annotations
 
@@ -17,9 +19,9 @@ from pathlib import Path
 
 from ..errors import InputError
 
-HELP = "export a tracked motion as BVH, CSV (markers and joint angles), NPZ or a 3D-view video"
+HELP = "export a tracked motion as BVH, CSV (markers and joint angles), NPZ, a 3D-view video or a camera grid video"
 
-FORMATS = ("bvh", "csv", "npz", "video")
+FORMATS = ("bvh", "csv", "npz", "video", "grid")
 
 
 def add_arguments(p):
@@ -73,7 +75,8 @@ def job_context(run: Path, job_file: Path):
     """(job dict, config, take, body) of a job file of run folder ``run`` (the config from the job itself)."""
     # start-up: the command's stack loads when it runs (the CLI and --help stay fast)
     import yaml
-    from ..config import config_class, from_dict
+    from ..config import config_class
+    from ..schema import from_dict
     from ..experiment.collect import read_job
     from ..experiment.takes import load_take, take_body, take_dir
     try:
@@ -120,8 +123,9 @@ def main(args) -> int:
     truth = None
     if getattr(take, "markers", None) is not None:
         truth = np.asarray(take.markers)[frames]
-    ext = {"video": "mp4"}.get(args.format, args.format)
-    out = Path(args.out) if args.out else run / "export" / f"{args.method}_s{int(job['seed'])}.{ext}"
+    ext = {"video": "mp4", "grid": "mp4"}.get(args.format, args.format)
+    stem = f"{args.method}_s{int(job['seed'])}" + ("_grid" if args.format == "grid" else "")
+    out = Path(args.out) if args.out else run / "export" / f"{stem}.{ext}"
     if out.is_dir():
         raise InputError(f"--out {out}: is a folder; give a file name, e.g. {out / ('motion.' + ext)}")
     if args.format == "bvh":
@@ -130,6 +134,14 @@ def main(args) -> int:
         ex.write_motion_csv(out, poses, body, frames, fps)
     elif args.format == "npz":
         ex.write_motion_npz(out, poses, body, frames, fps, truth_markers=truth, ess=np.asarray(job["ess"]))
+    elif args.format == "grid":
+        # start-up: the command's stack loads when it runs (the CLI and --help stay fast)
+        from ..evaluation.grid import write_grid_video
+        tracked = job_file.stem.rsplit("__", 2)[1].split("-")
+        out = write_grid_video(out, take.cameras, take.videos, poses, body, fps, frames, truth=truth,
+                               tracked=tracked, title=f"{cfg.name}: {args.method} (seed {int(job['seed'])})")
+        _add_report_link(run, out, f"{args.method}, seed {int(job['seed'])}: all cameras with the overlay"
+                         + (" and the true markers" if truth is not None else ""))
     else:
         # start-up: the command's stack loads when it runs (the CLI and --help stay fast)
         from ..evaluation.view3d import write_view_video
