@@ -33,9 +33,10 @@ import h5py
 import numpy as np
 import yaml
 
-from .config import config_class, to_dict
+from .config import config_class, model_config_text
 from .errors import InputError
 from .io import host_tag
+from .schema import to_dict
 
 #: the first bytes of every HDF5 file
 HDF5_SIGNATURE = b"\x89HDF\r\n\x1a\n"
@@ -400,7 +401,7 @@ def resume_problems(cfg, settings, ck) -> list[str]:
     model, _ = load_checkpoint(ck)
     out = checkpoint_changes(model, settings, cfg)
     if not out and model.normalizer is not None:
-        norm = training_data(cfg, settings)[4]
+        norm = training_data(cfg.data, settings)[4]
         a, b = model.normalizer, norm
         if a.mean.shape != b.mean.shape or not (np.array_equal(a.mean, b.mean) and np.array_equal(a.std, b.std)):
             out.append("the training data's content")
@@ -426,7 +427,8 @@ def train_for_run(cfg, settings, path, progress=None):
         if not resume:
             ck.unlink(missing_ok=True)
     try:
-        model = train_from_data(cfg, settings, path, progress=progress, resume=resume)
+        model = train_from_data(settings, cfg.data, path, seed=cfg.seed,
+                                config_text=model_config_text(cfg, settings), progress=progress, resume=resume)
     except DivergenceError as e:
         text = str(e).split(": " + str(ck), 1)[0]
         raise DivergenceError(f"{text}; then rerun", e.epoch, e.last_good) from None

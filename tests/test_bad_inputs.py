@@ -221,7 +221,7 @@ def test_divergence_under_run_does_not_advise_resume(tmp_path, monkeypatch):
     cfg = load_config(write_cfg(tmp_path, tiny_text()))
     path = tmp_path / "models" / "m.h5"
 
-    def diverge(cfg, ms, path, progress=None, resume=False):
+    def diverge(ms, data, path, **kw):
         ck = train_mod.checkpoint_path(path)
         raise DivergenceError(f"training diverged at epoch 3: the reconstruction error is not finite; lower "
                               f"model.lr: {ck} (continue from it with --resume after lowering the rates)", 3, None)
@@ -236,7 +236,7 @@ def test_divergence_under_run_does_not_advise_resume(tmp_path, monkeypatch):
 # ----------------------------------------------------------------------------------------------
 
 def test_train_resume_refuses_changed_settings_and_uses_its_own(tmp_path, capsys):
-    from fasttrack.config import load_config
+    from fasttrack.config import load_config, model_config_text
     from fasttrack.models.train import checkpoint_path, train_from_data
     import dataclasses
     out = tmp_path / "out"
@@ -244,7 +244,9 @@ def test_train_resume_refuses_changed_settings_and_uses_its_own(tmp_path, capsys
     p = write_cfg(tmp_path, text)
     cfg = load_config(p)
     model_file = out / "model.h5"
-    train_from_data(cfg, dataclasses.replace(cfg.model, epochs=2), model_file)   # leaves checkpoint.h5 at epoch 1
+    ms = dataclasses.replace(cfg.model, epochs=2)
+    # leaves checkpoint.h5 at epoch 1
+    train_from_data(ms, cfg.data, model_file, seed=cfg.seed, config_text=model_config_text(cfg, ms))
     ck = checkpoint_path(model_file)
     assert ck.is_file()
     changed = write_cfg(tmp_path, text.replace("cd_steps: 2", "cd_steps: 3"), name="changed.yaml")
@@ -259,7 +261,7 @@ def test_run_resumes_or_removes_an_interrupted_training(tmp_path, monkeypatch):
     """train_for_run continues a checkpoint of the same training, removes one of another, and removes
     it once the model is written."""
     import dataclasses
-    from fasttrack.config import load_config
+    from fasttrack.config import load_config, model_config_text
     from fasttrack.models import train as train_mod
     cfg = load_config(write_cfg(tmp_path, tiny_text(**{"epochs: 20": "epochs: 3\n  checkpoint_every: 1"})))
     path = tmp_path / "models" / "m.h5"
@@ -267,15 +269,18 @@ def test_run_resumes_or_removes_an_interrupted_training(tmp_path, monkeypatch):
     seen = []
     real = train_mod.train_from_data
 
-    def spy(cfg, ms, path, progress=None, resume=False):
-        seen.append(resume)
-        return real(cfg, ms, path, progress=progress, resume=resume)
+    def spy(ms, data, path, **kw):
+        seen.append(kw.get("resume"))
+        return real(ms, data, path, **kw)
+
+    def interrupted(ms):
+        return real(ms, cfg.data, path, seed=cfg.seed, config_text=model_config_text(cfg, ms))
     monkeypatch.setattr(train_mod, "train_from_data", spy)
-    real(cfg, dataclasses.replace(cfg.model, epochs=2), path)            # an "interrupted" run: epoch-1 checkpoint
+    interrupted(dataclasses.replace(cfg.model, epochs=2))            # an "interrupted" run: epoch-1 checkpoint
     assert ck.is_file()
     checks.train_for_run(cfg, cfg.model, path)
     assert seen == [True] and not ck.exists()
-    real(cfg, dataclasses.replace(cfg.model, epochs=2), path)
+    interrupted(dataclasses.replace(cfg.model, epochs=2))
     other = dataclasses.replace(cfg.model, cd_steps=3)
     checks.train_for_run(cfg, other, path)
     assert seen == [True, False] and not ck.exists()

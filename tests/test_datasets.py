@@ -8,7 +8,7 @@ import pytest
 
 from fasttrack.body.kinematics import pose_markers
 from fasttrack.body.model import DOF_INDEX, N_DOF, ROOT_XY, ROOT_YAW, ROOT_Z, body_from_lengths
-from fasttrack.config import from_dict
+from fasttrack.schema import from_dict
 from fasttrack.errors import InputError
 from fasttrack.motion import datasets as ds
 from fasttrack.motion.datasets import Sequence, join, load_sequences, split_by_name, split_random

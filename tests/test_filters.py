@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from fasttrack._jit import pjit, set_threads
-from fasttrack.config import from_dict
+from fasttrack.schema import from_dict
 from fasttrack.errors import InputError
 from fasttrack.tracking.dynamics import BaselineDynamics, Dynamics
 from fasttrack.tracking.dynamics import gaussian_diffusion

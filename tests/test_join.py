@@ -125,7 +125,7 @@ studio:
     cfg_path = tmp_path / "join.yaml"
     cfg_path.write_text(text)
     cfg = load_config(cfg_path)
-    take = render_take(cfg, tmp_path / "take")
+    take = render_take(cfg.studio, cfg.data, tmp_path / "take", name=cfg.name)
     assert take.n_frames == 9
     back = read_take(tmp_path / "take", need_truth=True)
     assert back.synthetic is True
@@ -133,8 +133,8 @@ studio:
     assert back.info["synthetic"] is True and back.info["segments"] == [["walk", 0, 5], ["jog", 5, 9]]
     assert back.read_video("BW1").shape[0] == 9
     # a plain take: one segment, not synthetic
-    plain = render_take(cfg.__class__(**{**cfg.__dict__, "data": cfg.data.__class__(
-        **{**cfg.data.__dict__, "join": ()})}), tmp_path / "plain", frames=3)
+    plain = render_take(cfg.studio, cfg.data.__class__(**{**cfg.data.__dict__, "join": ()}), tmp_path / "plain",
+                        frames=3, name=cfg.name)
     assert plain.synthetic is False and plain.segments == (("walk", 0, 3),)
 
 

@@ -4,7 +4,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from fasttrack.config import from_dict
+from fasttrack.schema import from_dict
 from fasttrack.errors import InputError
 from fasttrack.models.params import init_params
 from fasttrack.models.settings import RECIPES, ModelSettings

@@ -110,7 +110,7 @@ def _synthetic_poses(T, rng):
     return poses
 
 
-def _fake_training_data(cfg, settings):
+def _fake_training_data(data, settings):
     from fasttrack.motion.windows import windows
     rng = np.random.default_rng(0)
     inv = [to_invariant(_synthetic_poses(80, rng)) for _ in range(2)]

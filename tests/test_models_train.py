@@ -5,7 +5,7 @@ import numba
 import numpy as np
 import pytest
 
-from fasttrack.config import from_dict
+from fasttrack.schema import from_dict
 from fasttrack.errors import InputError, RunError
 from fasttrack.models import cd, kernels as kn, naive, train as tr
 from fasttrack.models.params import NAMES, init_params

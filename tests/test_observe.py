@@ -7,7 +7,7 @@ import cv2
 import numpy as np
 import pytest
 
-from fasttrack.config import from_dict
+from fasttrack.schema import from_dict
 from fasttrack.errors import InputError
 from fasttrack.vision.background import (SHADOW, BackgroundModel, classify_reference,
                                          clean_mask)

@@ -19,7 +19,8 @@ import numpy as np
 import pytest
 import yaml
 
-from fasttrack.config import config_class, from_dict, load_config, to_dict
+from fasttrack.config import load_config
+from fasttrack.schema import to_dict
 from fasttrack.errors import InputError
 from fasttrack.motion.asf_amc import read_amc, read_asf
 from fasttrack.motion.bvh import read_bvh

@@ -4,7 +4,8 @@ import hashlib
 import json
 from pathlib import Path
 
-from fasttrack.config import load_config, to_dict
+from fasttrack.config import load_config
+from fasttrack.schema import to_dict
 from fasttrack.experiment.artefacts import job_stamp, method_models, stamp, stamped_dict
 from fasttrack.experiment.plan import Job, method_by_name
 from fasttrack.experiment.runner import make_dynamics

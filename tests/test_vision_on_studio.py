@@ -25,7 +25,7 @@ def take(tmp_path_factory):
     cfg = load_config(ROOT / "configs" / "tiny.yaml", {"output": str(out)})
     cfg = dataclasses.replace(cfg, studio=dataclasses.replace(cfg.studio, save_masks=True, frames=4,
                                                               image_size=(640, 480)))
-    render_take(cfg, out / "take")
+    render_take(cfg.studio, cfg.data, out / "take", name=cfg.name)
     return cfg, read_take(out / "take", need_truth=True)
 
 

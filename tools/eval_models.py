@@ -31,7 +31,7 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
 from fasttrack.body.kinematics import pose_markers  # noqa: E402
-from fasttrack.config import from_dict  # noqa: E402
+from fasttrack.schema import from_dict  # noqa: E402
 from fasttrack.models.io import load_model, save_model  # noqa: E402
 from fasttrack.models.predict import predict  # noqa: E402
 from fasttrack.models.settings import ModelSettings  # noqa: E402

@@ -44,7 +44,7 @@ def data_with_map(config, skeleton_map: str) -> dict:
     A map that is a file is given by its absolute path (it was named relative to the current
     folder); any other value is a shipped map's name."""
     # start-up: the command's stack loads when it runs (the CLI and --help stay fast)
-    from ..config import read_yaml
+    from ..schema import read_yaml
     m = str(Path(skeleton_map).resolve()) if Path(skeleton_map).is_file() else str(skeleton_map)
     data = read_yaml(Path(config)).get("data") or {}
     if not isinstance(data, dict):

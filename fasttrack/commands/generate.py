@@ -63,7 +63,8 @@ def seed_poses(model, seed_from, take: str = "0"):
     """(poses (F,40), a description of the source, fps or None) for ``--seed-from`` (see the module docstring)."""
     # start-up: the command's stack loads when it runs (the CLI and --help stay fast)
     import h5py
-    from ..config import config_class, from_dict, load_config
+    from ..config import config_class, load_config
+    from ..schema import from_dict
     if seed_from is None:
         if not model.config_text:
             raise InputError("generate: the model holds no config to seed from; pass --seed-from CONFIG or FILE")

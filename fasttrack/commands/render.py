@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import sys
 import time
+from pathlib import Path
 
 from ..errors import InputError
 from .common import add_map_argument, overrides_from
@@ -38,7 +39,8 @@ def main(args) -> int:
     def progress(line):
         print(line, file=sys.stderr, flush=True)
 
-    take = render_take(cfg, args.out, progress=progress, frames=args.frames)
+    out = args.out if args.out is not None else Path(cfg.output) / "take"
+    take = render_take(cfg.studio, cfg.data, out, progress=progress, frames=args.frames, name=cfg.name)
     el = time.perf_counter() - t0
     n = take.n_frames * len(take.cameras)
     print(f"{take.path}: {take.n_frames} frames x {len(take.cameras)} cameras "

@@ -37,7 +37,7 @@ def _log(msg: str) -> None:
 def main(args) -> int:
     # start-up: the command's stack loads when it runs (the CLI and --help stay fast)
     from .._jit import set_threads
-    from ..config import load_config
+    from ..config import load_config, model_config_text
     from ..models.train import train_from_data
 
     cfg = load_config(args.config, overrides_from(args))
@@ -64,7 +64,8 @@ def main(args) -> int:
         if changed:
             raise InputError(f"{ck}: --resume: the checkpoint is of another training ({', '.join(changed)} "
                              f"changed since); restore those settings, or start afresh without --resume")
-    model = train_from_data(cfg, ms, out, progress=None if args.quiet else _log, resume=args.resume)
+    model = train_from_data(ms, cfg.data, out, seed=cfg.seed, config_text=model_config_text(cfg, ms),
+                            progress=None if args.quiet else _log, resume=args.resume)
     last = f"{model.recon[-1]:.4g}" if model.recon.size else "n/a"
     print(f"{out}: {model!r}, final reconstruction error {last}")
     return 0

@@ -41,11 +41,12 @@ from pathlib import Path
 import h5py
 
 from ..checks import train_for_run      # resumes or removes an interrupted run's checkpoint
-from ..config import _merge, dump_config, from_dict, to_dict
+from ..config import dump_config, resolve_method
 from ..errors import FasttrackError, InputError
 from ..io import write_text
 from ..models.io import load_model
 from ..models.settings import ModelSettings
+from ..schema import settings_fields, to_dict
 from ..studio.take import load_take_folder, render_take
 from ..tracking.initial import initial_poses_from_file, read_pose_file
 from ..tracking.methods import MethodSpec
@@ -73,8 +74,8 @@ def stamped_dict(part):
         return [stamped_dict(v) for v in part]
     if not (dataclasses.is_dataclass(part) and not isinstance(part, type)):
         return to_dict(part)
-    d = {f.name: stamped_dict(getattr(part, f.name)) for f in dataclasses.fields(part)}
-    defaults = {f.name: f.default for f in dataclasses.fields(part)}
+    d = {f.name: stamped_dict(getattr(part, f.name)) for f in settings_fields(part)}
+    defaults = {f.name: f.default for f in settings_fields(part)}
     for name in getattr(type(part), "STAMP_OMIT_AT_DEFAULT", ()):
         if getattr(part, name) == defaults[name]:
             d.pop(name)
@@ -200,10 +201,25 @@ def unreadable_observations(path: Path) -> str | None:
 # priors
 # ----------------------------------------------------------------------------------------------
 
-def model_settings(cfg, method: MethodSpec) -> ModelSettings:
-    """The method's ModelSettings: the config's ``model:`` section with the method's overrides."""
-    data = _merge(cfg.model.given(), dict(method.model))        # recipe resolved again after the merge
-    return from_dict(ModelSettings, data, file=str(cfg.name), keypath=f"methods[{method.name}].model")
+def model_settings(cfg, method: MethodSpec) -> ModelSettings | None:
+    """The method's ModelSettings: the config's ``model:`` section with the method's overrides, as
+    resolved when the config was loaded (fasttrack.config.resolve_method; None for the baseline)."""
+    if method.model_settings is not None and _resolved_for(cfg, method):
+        return method.model_settings
+    return resolve_method(cfg, method).model_settings        # a method of another config, or made apart
+
+
+def tracker_settings(cfg, method: MethodSpec):
+    """The TrackerSettings the method is tracked with: ``tracker:`` with the method's ``filter``, ``tau``,
+    ``gibbs_steps`` and ``fallback``, as resolved when the config was loaded."""
+    if method.tracker is not None and _resolved_for(cfg, method):
+        return method.tracker
+    return resolve_method(cfg, method).tracker
+
+
+def _resolved_for(cfg, method: MethodSpec) -> bool:
+    """True iff ``method`` is one of ``cfg``'s own methods (so resolved against it when it was loaded)."""
+    return any(m is method for m in cfg.methods)
 
 
 #: model settings that change how a trained prior is used (prediction), not how it is trained: a
@@ -238,7 +254,7 @@ def ensure_model(cfg, ms, progress=log) -> Path:
 
 def lower_settings(cfg, method: MethodSpec, ms: ModelSettings | None = None) -> ModelSettings:
     """The first-order prior that grows the history of an order-N method at start-up."""
-    return dataclasses.replace(ms if ms is not None else model_settings(cfg, MethodSpec(method.name)), order=1)
+    return dataclasses.replace(ms if ms is not None else cfg.model, order=1)
 
 
 def method_models(cfg, method: MethodSpec) -> tuple[Path | None, Path | None]:
@@ -279,7 +295,7 @@ def ensure_take(cfg, progress=log) -> Path:
         progress(f"take {folder}: reusing")
         return folder
     progress(f"take {folder}: rendering")
-    render_take(cfg, folder, progress=progress)
+    render_take(cfg.studio, cfg.data, folder, progress=progress, name=cfg.name)
     write_stamp(folder / "truth.h5", st, inputs)
     return folder
 

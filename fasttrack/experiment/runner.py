@@ -41,7 +41,7 @@ from ..tracking.scoring import PoseLikelihood, pose_likelihood
 from ..vision.observe import StoredObservations
 from . import artefacts
 from .artefacts import (PREDICTION_ONLY, job_inputs, job_is_current, job_stamp, log, method_models,
-                        model_settings, observations_path)
+                        model_settings, observations_path, tracker_settings)
 from .collect import JOB_FORMAT, LOW_ESS_FRACTION, collect
 from .plan import Job, job_path, method_by_name, plan_jobs
 from .body import job_body
@@ -69,9 +69,8 @@ def make_dynamics(cfg, method: MethodSpec, models: tuple):
     low = load_model(lower) if lower is not None else None
     if low is not None:
         low.settings = dataclasses.replace(low.settings, **how)
-    G = method.gibbs_steps if method.gibbs_steps is not None else cfg.tracker.gibbs_steps
-    tau = method.tau if method.tau is not None else cfg.tracker.tau
-    share = method.fallback if method.fallback is not None else cfg.tracker.prior_fallback
+    t = tracker_settings(cfg, method)          # tracker: with the method's gibbs_steps, tau, fallback
+    G, tau, share = t.gibbs_steps, t.tau, t.prior_fallback
     return PriorDynamics(model, cfg.tracker.prior_diffusion.std(), G, tau, low,
                          fallback_share=share, fallback_std=cfg.tracker.diffusion.std(),
                          tempered_share=method.tempered, tempered_tau=method.tempered_tau)
@@ -210,7 +209,7 @@ def track(cfg, method: MethodSpec, models: tuple, observations: StoredObservatio
     if method.dynamics == "model" and cfg.tracker.root_height == "relative":
         dyn = relative_root_dynamics(cfg, method, dyn, body)
     K = int(getattr(dyn, "components", 1))
-    tracker = cfg.tracker if method.filter is None else dataclasses.replace(cfg.tracker, filter=method.filter)
+    tracker = tracker_settings(cfg, method)    # tracker: with the method's filter
     filt = make_filter(tracker, watch.dynamics(dyn))
     T = observations.n_frames if truth_poses is None else min(observations.n_frames, truth_poses.shape[0])
     if frames is not None:

@@ -25,7 +25,7 @@ import numba
 import numpy as np
 
 from .. import __version__
-from ..config import from_dict, to_dict
+from ..schema import from_dict, to_dict
 from ..errors import FasttrackError, InputError
 from ..io import atomic_path
 from ..motion.representation import Normalizer

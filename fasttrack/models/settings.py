@@ -50,7 +50,7 @@ import dataclasses
 from dataclasses import dataclass
 from typing import ClassVar, Literal, Optional
 
-from ..config import bounded
+from ..schema import bounded
 
 #: named presets of ``model.recipe``: the values a recipe gives the keys a config leaves unset.
 #: ``paper`` is the dataclass defaults (CVPR 2010 §6 and Appendix); ``taylor`` is Taylor's released

@@ -38,7 +38,6 @@ other cores. The statistics are then summed by GEMMs grouped per component (``cd
 """
 from __future__ import annotations
 
-import dataclasses
 import math
 import time
 from dataclasses import dataclass
@@ -47,7 +46,6 @@ from typing import Callable, Optional
 
 import numpy as np
 
-from ..config import dump_config
 from ..errors import InputError, RunError
 from ..motion import windows
 # draw_keys and train_step are also read as ``train.draw_keys`` / ``train.train_step`` by fasttrack.bench.models
@@ -232,9 +230,9 @@ def train(settings: ModelSettings, X, H, labels=None, rng: Optional[np.random.Ge
 # training from a config (``fasttrack train`` and the experiment runner)
 # ----------------------------------------------------------------------------------------------
 
-def training_data(cfg, settings: ModelSettings):
-    """(X, H, labels, label_names, normalizer) of ``cfg.data.train`` via fasttrack.motion.windows."""
-    return windows.training_set(cfg.data, settings.order)
+def training_data(data, settings: ModelSettings):
+    """(X, H, labels, label_names, normalizer) of ``data.train`` (a ``data:`` section) via fasttrack.motion.windows."""
+    return windows.training_set(data, settings.order)
 
 
 def throttle(fn: Callable, every_s: float = 2.0) -> Callable:
@@ -256,14 +254,17 @@ def checkpoint_path(model_path) -> Path:
     return p.with_name(p.stem + ".checkpoint.h5") if p.name != "model.h5" else p.with_name("checkpoint.h5")
 
 
-def train_from_data(cfg, settings: ModelSettings, path, progress: Optional[Callable] = None,
-                    resume: bool = False, rng: Optional[np.random.Generator] = None):
-    """Train on ``cfg.data.train`` with ``settings`` and write the model to ``path`` (atomically).
+def train_from_data(settings: ModelSettings, data, path, seed: int = 0, config_text: str = "",
+                    progress: Optional[Callable] = None, resume: bool = False,
+                    rng: Optional[np.random.Generator] = None):
+    """Train on ``data.train`` (a ``data:`` section) with ``settings`` and write the model to ``path``
+    (atomically), keeping ``config_text`` (the config it was trained for: fasttrack.config.model_config_text).
 
-    Checkpoints go to ``checkpoint.h5`` beside ``model.h5`` (``<stem>.checkpoint.h5`` for other names);
-    ``resume`` continues from it. ``progress`` receives display strings (throttled). Returns the model.
+    The generator is seeded with ``settings.seed``, else ``seed`` (the config's). Checkpoints go to
+    ``checkpoint.h5`` beside ``model.h5`` (``<stem>.checkpoint.h5`` for other names); ``resume``
+    continues from it. ``progress`` receives display strings (throttled). Returns the model.
     """
-    X, H, labels, names, norm = training_data(cfg, settings)
+    X, H, labels, names, norm = training_data(data, settings)
     ck = checkpoint_path(path)
     state = None
     if resume:
@@ -271,8 +272,8 @@ def train_from_data(cfg, settings: ModelSettings, path, progress: Optional[Calla
             raise InputError(f"{ck}: no checkpoint to resume from; run without --resume")
         _, state = load_checkpoint(ck)
     if rng is None:
-        rng = np.random.default_rng(cfg.seed if settings.seed is None else settings.seed)
-    text = dump_config(dataclasses.replace(cfg, model=settings))
+        rng = np.random.default_rng(seed if settings.seed is None else settings.seed)
+    text = config_text
     try:
         model = train(settings, X, H, labels, rng, throttle(progress) if progress else None, label_names=names,
                       normalizer=norm, state=state, config_text=text,

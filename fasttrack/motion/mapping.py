@@ -40,7 +40,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ..config import read_yaml
+from ..schema import read_yaml
 from ..errors import InputError
 from .skeleton import Clip, Skeleton
 

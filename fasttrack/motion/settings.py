@@ -40,7 +40,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import ClassVar, Literal, Optional, Union
 
-from ..config import bounded
+from ..schema import bounded
 
 
 @dataclass(frozen=True)

@@ -71,7 +71,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import ClassVar, Literal, Optional
 
-from ..config import bounded
+from ..schema import bounded
 
 RGB = tuple[float, float, float]
 

@@ -272,25 +272,26 @@ def distractor_solids(cond, fps: float, n_frames: int) -> Solids | None:
     return translated(solids, centre_offset(P[:, 0, :2], cond.distractor_offset_mm))
 
 
-def _part_clip(cfg, seq, where: str, fps: float, cap: int | None):
-    """One take of the config read (T-pose dropped), resampled to ``fps`` and cut to start:stop (and ``cap``)."""
+def _part_clip(name: str, seq, where: str, fps: float, cap: int | None):
+    """One take of config ``name`` read (T-pose dropped), resampled to ``fps`` and cut to start:stop (and ``cap``)."""
     # start-up: the mocap stack loads when a take is rendered
     from ..motion.skeleton import read_mocap, resample
     clip = resample(read_mocap(seq.file, seq.skeleton), fps)
     start = int(seq.start)
     stop = clip.n_frames if seq.stop is None else min(int(seq.stop), clip.n_frames)
     if start >= stop:
-        raise InputError(f"{cfg.name}: {where}.start: {start} is beyond the take's {clip.n_frames} frames at "
+        raise InputError(f"{name}: {where}.start: {start} is beyond the take's {clip.n_frames} frames at "
                          f"{fps:g} fps ({seq.file}); lower start")
     if cap is not None:
         stop = min(stop, start + int(cap))
     return clip.frames(start, stop), start, stop
 
 
-def render_take(cfg, out=None, progress=None, frames: int | None = None) -> Take:
-    """Render the first test sequence of ``cfg.data.test`` (or the first ``cfg.data.join``) into ``out``.
+def render_take(studio, data, out, progress=None, frames: int | None = None, name: str = "run") -> Take:
+    """Render the first test sequence of ``data.test`` (or the first ``data.join``) into ``out``.
 
-    ``out`` defaults to ``cfg.output / "take"``; ``frames`` (or ``cfg.studio.frames``) caps the
+    ``studio`` and ``data`` are the config's ``studio:`` and ``data:`` sections, ``name`` the config's
+    name (for its errors); ``frames`` (or ``studio.frames``) caps the
     frame count (of each part, for a join); ``progress(line)`` receives one line per frame. The
     source take is read, its leading T-pose dropped, resampled to ``studio.fps``, cut to
     ``start:stop``, retargeted (the truth) and turned into the actor; with ``studio.center``
@@ -305,28 +306,28 @@ def render_take(cfg, out=None, progress=None, frames: int | None = None) -> Take
     from ..motion.join import join_spec_clips
     from ..motion.retarget import retarget
     from .actor import actor_from_clip
-    st = cfg.studio
-    joins = tuple(getattr(cfg.data, "join", ()) or ())
-    if not cfg.data.test and not joins:
-        raise InputError(f"{cfg.name}: data.test: no test sequence to render; add one "
+    st = studio
+    joins = tuple(getattr(data, "join", ()) or ())
+    if not data.test and not joins:
+        raise InputError(f"{name}: data.test: no test sequence to render; add one "
                          f"({{file: ..., label: ..., start: 0, stop: 120}})")
-    out = Path(out) if out is not None else Path(cfg.output) / "take"
+    out = Path(out)
     rig = studio_rig(st)
     cap = frames if frames is not None else st.frames
     if joins:
         jn = joins[0]
-        blend = int(cfg.data.blend if jn.blend is None else jn.blend)
-        parts = [_part_clip(cfg, p, f"data.join[0].parts[{i}]", st.fps, cap) for i, p in enumerate(jn.parts)]
+        blend = int(data.blend if jn.blend is None else jn.blend)
+        parts = [_part_clip(name, p, f"data.join[0].parts[{i}]", st.fps, cap) for i, p in enumerate(jn.parts)]
         sub, segments = join_spec_clips([c for c, _, _ in parts], jn, blend)
         start, stop = 0, sub.n_frames
-        name, source, label, synthetic = jn.name, " + ".join(str(p.file) for p in jn.parts), \
+        take_name, source, label, synthetic = jn.name, " + ".join(str(p.file) for p in jn.parts), \
             "+".join(p.label for p in jn.parts), True
         what = " + ".join(f"{Path(p.file).name} {a}:{b}" for p, (_, a, b) in zip(jn.parts, parts)) + \
             f" joined (blend {blend})"
     else:
-        seq = cfg.data.test[0]
-        sub, start, stop = _part_clip(cfg, seq, "data.test[0]", st.fps, cap)
-        name, source, label, synthetic = seq.name or Path(seq.file).stem, str(seq.file), seq.label, False
+        seq = data.test[0]
+        sub, start, stop = _part_clip(name, seq, "data.test[0]", st.fps, cap)
+        take_name, source, label, synthetic = seq.name or Path(seq.file).stem, str(seq.file), seq.label, False
         segments = ((seq.label, 0, sub.n_frames),)
         if getattr(seq, "labels", None) is not None:     # per-frame labels from a file
             # start-up: the mocap stack loads when a take is rendered
@@ -338,7 +339,7 @@ def render_take(cfg, out=None, progress=None, frames: int | None = None) -> Take
         progress(f"render: {what} at {st.fps:g} fps, retargeting residual "
                  f"{ret.residual_mm:.1f} mm, rig {rig.name} ({', '.join(rig.names)})")
     G, P = sub.global_transforms()
-    truth = Truth(name=name, fps=float(st.fps), markers=ret.markers, poses=ret.poses,
+    truth = Truth(name=take_name, fps=float(st.fps), markers=ret.markers, poses=ret.poses,
                   body=ret.body, joint_names=tuple(sub.skeleton.names), joint_positions=P, source=source,
                   seed=int(st.seed), frame_start=start, residual_mm=float(ret.residual_mm), label=label,
                   segments=tuple(segments), synthetic=synthetic)

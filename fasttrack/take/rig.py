@@ -23,7 +23,7 @@ from typing import Any, Optional
 import numpy as np
 import yaml
 
-from ..config import bounded, from_dict
+from ..schema import bounded, from_dict
 from ..errors import InputError
 from ..vision.calibration import read_camera
 from ..vision.camera import Camera, look_at

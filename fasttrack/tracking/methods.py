@@ -11,7 +11,8 @@ A config lists the methods to compare under ``methods:``::
 this method's prior (e.g. an imCRBM tracked at its learning temperature); ``fallback`` its share of
 Baseline moves in the proposal and ``tempered`` its share predicted at ``tempered_tau``
 (both departures from the paper, fasttrack.tracking.prior_dynamics). ``model`` holds overrides of the config's ``model:`` section for this method's
-prior; ``model_file`` points to an already trained ``model.h5`` instead.
+prior; ``model_file`` points to an already trained ``model.h5`` instead. Both kinds of override are
+resolved once, when the config is loaded, into the method's ``model_settings`` and ``tracker``.
 The same observations, particles and likelihood are used for every method.
 """
 from __future__ import annotations
@@ -19,6 +20,9 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, ClassVar, Literal, Optional
+
+from ..models.settings import ModelSettings
+from .settings import TrackerSettings
 
 
 @dataclass(frozen=True)
@@ -33,6 +37,14 @@ class MethodSpec:
     fallback: Optional[float] = None     # Baseline share of the prior's proposal; None: tracker.prior_fallback
     tempered: float = 0.0                # share of particles predicted at tempered_tau (mixtures; departure)
     tempered_tau: float = 100.0          # their temperature (the learning temperature)
+    #: resolved when the config is loaded (fasttrack.config.Config), never given in YAML: the prior's
+    #: ModelSettings (the config's ``model:`` with this method's ``model`` overrides; None for the
+    #: baseline) and the TrackerSettings it is tracked with (``tracker:`` with ``filter``, ``tau``,
+    #: ``gibbs_steps`` and ``fallback`` applied)
+    model_settings: Optional[ModelSettings] = field(default=None, init=False, compare=False, repr=False,
+                                                    metadata={"derived": True})
+    tracker: Optional[TrackerSettings] = field(default=None, init=False, compare=False, repr=False,
+                                               metadata={"derived": True})
 
     #: later additions, left out of artefact stamps at their defaults (fasttrack.experiment.artefacts)
     STAMP_OMIT_AT_DEFAULT: ClassVar[tuple[str, ...]] = ("fallback", "tempered", "tempered_tau")

@@ -41,7 +41,7 @@ import numpy as np
 
 from ..body.model import DOF_AXIS
 from ..body.settings import BodySettings
-from ..config import bounded
+from ..schema import bounded
 
 FILTERS = ("sir", "annealed")
 RESAMPLING_SCHEMES = ("systematic", "stratified", "multinomial", "residual")

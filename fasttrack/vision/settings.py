@@ -28,7 +28,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import ClassVar
 
-from ..config import bounded
+from ..schema import bounded
 
 
 @dataclass(frozen=True)
