@@ -40,6 +40,7 @@ def mk(x, body=BODY):
 
 @pytest.mark.parametrize("body", [BODY, body_from_lengths(1600.0, thigh=400.0, l_hip_offset=(10.0, 90.0, -70.0),
                                                           r_shoulder_offset=(-5.0, -180.0, -30.0))])
+@pytest.mark.reference
 def test_fk_kernel_matches_reference(body):
     rng = np.random.default_rng(0)
     x = random_poses(rng, 257, spread=1.3)
@@ -138,6 +139,7 @@ def test_clavicle_cases(side):
 
 # ------------------------------------------------------------------------------------------- markers and cones
 
+@pytest.mark.reference
 def test_markers_and_cones_consistent():
     rng = np.random.default_rng(1)
     x = random_poses(rng, 33)
@@ -165,6 +167,7 @@ def test_markers_and_cones_consistent():
 
 # ------------------------------------------------------------------------------------------- validity
 
+@pytest.mark.reference
 def test_segment_distance_matches_brute_force():
     rng = np.random.default_rng(2)
     g = np.linspace(0, 1, 401)
@@ -182,6 +185,7 @@ def test_segment_distance_matches_brute_force():
         assert brute - d < 5e-3
 
 
+@pytest.mark.reference
 def test_validity_limits_nan_and_rest():
     assert validity(rest_pose(), BODY).tolist() == [True]
     bad = []
@@ -241,6 +245,7 @@ def test_same_results_with_one_and_two_threads():
     assert 0 < v1.sum() < len(v1)
 
 
+@pytest.mark.reference
 def test_cones_kernel_matches_numpy_reference():
     from fasttrack.body.kinematics import cones, cones_reference, forward_kinematics
     from fasttrack.body.model import body_from_lengths
@@ -250,6 +255,7 @@ def test_cones_kernel_matches_numpy_reference():
     np.testing.assert_allclose(cones(R, t, b), cones_reference(R, t, b), rtol=0, atol=1e-9)
 
 
+@pytest.mark.reference
 def test_fused_kinematics_equals_fk_cones_validity():
     from fasttrack.body.kinematics import cones, forward_kinematics, pose_cones_validity, validity
     from fasttrack.body.model import DOF_INDEX, body_from_lengths, rest_pose

@@ -63,6 +63,7 @@ def test_free_energy_is_stable_for_huge_inputs():
     np.testing.assert_allclose(Fk, F[0], rtol=1e-13)
 
 
+@pytest.mark.reference
 @pytest.mark.parametrize("K,D,H,N", CASES)
 @pytest.mark.parametrize("tau", [1.0, 100.0])
 def test_component_posterior_matches_enumeration(K, D, H, N, tau):
@@ -82,6 +83,7 @@ def test_component_posterior_matches_enumeration(K, D, H, N, tau):
             np.testing.assert_allclose(post[t], np.exp(joint - logsumexp(joint)), rtol=1e-10)
 
 
+@pytest.mark.reference
 @pytest.mark.parametrize("K,D,H,N", CASES)
 def test_hidden_conditional_matches_enumeration(K, D, H, N):
     p, rng = small_model(K, D, H, N, seed=2)
@@ -94,6 +96,7 @@ def test_hidden_conditional_matches_enumeration(K, D, H, N):
         np.testing.assert_allclose(energy.hidden_conditional(p, x, h, k)[0], w @ Z, rtol=1e-10)
 
 
+@pytest.mark.reference
 def test_kernel_hidden_probs_match_sigmoid():
     rng = np.random.default_rng(3)
     a = np.concatenate([rng.normal(scale=20, size=200), [0.0, -0.0, 745.0, -745.0, 39.9, -40.1]])
@@ -112,6 +115,7 @@ def test_kernel_hidden_probs_match_sigmoid():
     np.testing.assert_allclose(prob, expit(a), rtol=1e-15, atol=4.3e-18)
 
 
+@pytest.mark.reference
 @pytest.mark.parametrize("K,D,H,N", [(2, 2, 3, 1), (3, 1, 4, 2)])
 def test_visible_conditional_mean_by_quadrature(K, D, H, N):
     """E[x | z, h, k] = ĉ_k + W_k z, checked by integrating x exp(−E) on a grid (D ≤ 2)."""
@@ -127,6 +131,7 @@ def test_visible_conditional_mean_by_quadrature(K, D, H, N):
         np.testing.assert_allclose(energy.visible_mean(p, z, h, k)[0], mean, atol=1e-8)
 
 
+@pytest.mark.reference
 def test_exact_likelihood_normalises():
     """Σ over a grid of exp(log p(x|h)) dx ≈ 1 for a D = 1 model (checks log Z)."""
     p, rng = small_model(2, 1, 5, 1, seed=5, scale=0.6)
@@ -136,6 +141,7 @@ def test_exact_likelihood_normalises():
     assert abs(np.exp(lp).sum() * (grid[1, 0] - grid[0, 0]) - 1.0) < 1e-8
 
 
+@pytest.mark.reference
 def test_counter_uniforms_numpy_twin():
     keys = np.array([0, 1, 2 ** 63 + 5, 2 ** 64 - 1], dtype=np.uint64)
     uq, uh = kn.step_uniforms(keys, 3, 5)
@@ -227,6 +233,7 @@ def _block_inputs(xs, nb, dhat, W, Wc, a_blk, a_one):
             kn.hidden_input(xs[q], dhat[q, k * H:(k + 1) * H], W[k], a_one[q], k * H)
 
 
+@pytest.mark.reference
 def test_block_hidden_inputs_equal_per_component_inputs():
     """Tiles that cross component boundaries, a partial block and D % 8 ≠ 0: the same bits as item by item."""
     rng = np.random.default_rng(7)
@@ -245,6 +252,7 @@ def _history_block(hA, hB, C, Dh, p0, nb, ch, dh):
     kn.history_block(hA, hB, C, Dh, p0, nb, ch, dh)
 
 
+@pytest.mark.reference
 @pytest.mark.parametrize("dtype", [np.float64, np.float32])
 def test_history_block_equals_history_terms(dtype):
     p, rng = small_model(3, 4, 5, 2, seed=8)
@@ -280,6 +288,7 @@ def _draw(F, tau, u):
     return kn.draw_component(F, tau, u)
 
 
+@pytest.mark.reference
 def test_draw_component_leaves_the_weights():
     rng = np.random.default_rng(9)
     for _ in range(50):

@@ -43,6 +43,7 @@ def shoelace(poly) -> float:
     return 0.5 * float(np.sum(x * np.roll(y, -1) - np.roll(x, -1) * y))
 
 
+@pytest.mark.reference
 def test_size_rule_matches_numpy_including_the_boundary(obs):
     cones = pose_cones(perturbed(0, 12), BODY)
     cam = obs.cameras[1]
@@ -57,6 +58,7 @@ def test_size_rule_matches_numpy_including_the_boundary(obs):
     assert (cone_outlines(cones, BODY.radii, cam, 8).samples == 8).all()     # rule off
 
 
+@pytest.mark.reference
 def test_small_cone_outlines_are_hulls_of_their_samples(obs):
     cones = pose_cones(perturbed(1, 6), BODY)
     distorted = replace(obs.cameras[2], kc=np.array([-0.1, 0.02, 0.001, 0.0, 0.0]))

@@ -15,6 +15,7 @@ def _weights(rng, N, zeros=()):
     return W / W.sum()
 
 
+@pytest.mark.reference
 def test_inverse_cdf_matches_searchsorted():
     rng = np.random.default_rng(0)
     for N, M in ((1, 5), (7, 7), (20, 33)):
@@ -25,6 +26,7 @@ def test_inverse_cdf_matches_searchsorted():
         np.testing.assert_array_equal(inverse_cdf(su, W, last), ref)
 
 
+@pytest.mark.reference
 def test_inverse_cdf_never_picks_a_trailing_zero_weight():
     # Σ W falls short of the largest uniform by rounding: the plain searchsorted would return N-1 (or N)
     W = np.array([0.3, 0.7 - 1e-15, 0.0])
@@ -32,6 +34,7 @@ def test_inverse_cdf_never_picks_a_trailing_zero_weight():
     np.testing.assert_array_equal(inverse_cdf(su, W, 1), [0, 1, 1])
 
 
+@pytest.mark.reference
 @pytest.mark.parametrize("name", NAMES)
 @pytest.mark.parametrize("M", [6, 13])
 def test_scheme_is_unbiased(name, M):
@@ -49,6 +52,7 @@ def test_scheme_is_unbiased(name, M):
     assert mean[3] == 0.0                       # a zero-weight particle is never an ancestor
 
 
+@pytest.mark.reference
 @pytest.mark.parametrize("name", ["systematic", "residual"])
 def test_minimum_variance_counts_are_floor_or_ceil(name):
     rng = np.random.default_rng(3)
@@ -71,6 +75,7 @@ def test_multinomial_counts_spread_beyond_floor_ceil():
     assert np.all(c.sum(axis=1) == 4)
 
 
+@pytest.mark.reference
 @pytest.mark.parametrize("name", NAMES)
 def test_shape_dtype_range_one_hot_and_reproducible(name):
     f = scheme(name)
