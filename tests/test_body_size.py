@@ -77,6 +77,10 @@ def test_tracker_body_from_the_config(tmp_path):
     d = artefacts.tracker_stamp_part(TrackerSettings())
     assert "body" not in d and "body_height" not in d and "root_height" not in d
     assert "body" in artefacts.tracker_stamp_part(cfg.tracker)
+    # YAML reads a bare off / on as false / true
+    for word, value in (("off", "off"), ("on", "on"), ("auto", "auto"), ("'off'", "off")):
+        c = load_config(_cfg(tmp_path, f"  body: {{estimate: {word}}}\n"))
+        assert c.tracker.body.estimate == value
 
 
 @pytest.mark.parametrize("text, words", [
@@ -85,7 +89,7 @@ def test_tracker_body_from_the_config(tmp_path):
     ("  body: {thigh: -4}\n", ["tracker.body.thigh", "out of range"]),
     ("  body: {thigh: 430, knee: 3}\n", ["tracker.body.knee", "unknown key"]),
     ("  body: {height: tall}\n", ["tracker.body.height", "expected a number"]),
-    ("  body: {estimate: maybe}\n", ["tracker.body.estimate", "not allowed"]),
+    ("  body: {estimate: maybe}\n", ["tracker.body.estimate", "'auto', 'on', 'off'"]),
     ("  body: {fit: {params: [stature, neck]}}\n", ["tracker.body", "unknown parameter 'neck'"]),
     ("  body_height: 1700\n  body: {height: 1720}\n", ["tracker", "give the height once"]),
 ])

@@ -21,7 +21,7 @@ Which body a job tracks with: :func:`body_choice`.
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from typing import ClassVar, Literal, Optional
+from typing import ClassVar, Literal, Optional, Union
 
 from ..config import bounded
 from .model import LENGTH_TABLE, BodyShape, body_from_lengths
@@ -85,12 +85,15 @@ class BodySettings:
     shin: Optional[float] = _length_field()
     foot: Optional[float] = _length_field()
     ankle_height: Optional[float] = _length_field()
-    estimate: Literal["auto", "on", "off"] = "auto"
+    #: YAML reads a bare on / off as true / false: those mean "on" / "off"
+    estimate: Union[Literal["auto", "on", "off"], bool] = "auto"
     fit: BodyFitSettings = field(default_factory=BodyFitSettings)
 
     LENGTH_KEYS: ClassVar[tuple[str, ...]] = tuple(LENGTH_TABLE)
 
     def __post_init__(self):
+        if isinstance(self.estimate, bool):
+            object.__setattr__(self, "estimate", "on" if self.estimate else "off")
         h = self.height
         if h is not None and not HEIGHT_RANGE[0] <= h <= HEIGHT_RANGE[1]:
             raise ValueError(f"height {h:g} mm is not a person's stature; give it in mm, "
