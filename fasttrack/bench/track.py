@@ -5,7 +5,8 @@ Set-up (synthetic, no files): the default 1750 mm body walking forward, 4 camera
 true pose, edges from the mask), P = 1000 particles (``--quick``: 200), G = 100 Gibbs steps, order 1,
 D = 40, H = 100 priors with random parameters (speed does not depend on what was learned).
 
-Rows: SIR with the Baseline, a CRBM and an imCRBM-10 at half resolution; the annealed filter
+Rows: SIR with the Baseline, a CRBM and an imCRBM-10 at half resolution (and the two priors again
+with G = 30 and 10, :data:`FEWER_GIBBS`, not with ``--quick``); the annealed filter
 (Baseline dynamics, 5 layers) at half resolution, at quarter resolution with the default likelihood
 settings and with :data:`QUARTER_LIKELIHOOD`, and at half resolution twice more:
 through the pre-fusion pipeline (three parallel FK / cones / validity kernels, the plain Python
@@ -53,6 +54,8 @@ import numpy as np
 #: likelihood settings of the quarter-resolution annealed row (keys of the ``likelihood:`` section):
 #: the small-cone rule, which at 160x120 outlines most cones with 4 points per end ellipse
 QUARTER_LIKELIHOOD: dict = {"small_cone_px": 3.0}
+#: the smaller Gibbs step counts of the extra prior rows (tracker.gibbs_steps; Taylor's generation uses 30)
+FEWER_GIBBS = (30, 10)
 #: environment variable with a YAML mapping that overrides QUARTER_LIKELIHOOD
 LIKELIHOOD_ENV = "FASTTRACK_BENCH_LIKELIHOOD"
 
@@ -447,6 +450,12 @@ def run(args) -> None:
     for K, model in models.items():
         name = "CRBM (SIR)" if K == 1 else f"imCRBM-{K} (SIR)"
         rows.append((name, lambda m=model: sir(PriorDynamics(m, prior_std, 100, 1.0)), PoseLikelihood, obs_half, half))
+    if not quick:
+        for K, model in models.items():                   # the tracker's G against its speed (README, Speed)
+            for G in FEWER_GIBBS:
+                name = ("CRBM (SIR)" if K == 1 else f"imCRBM-{K} (SIR)") + f", G = {G}"
+                rows.append((name, lambda m=model, G=G: sir(PriorDynamics(m, prior_std, G, 1.0)), PoseLikelihood,
+                             obs_half, half))
     rows += [
         (f"APF-5 {half_label} (before)", lambda: annealed(_ReferenceBaseline(std), True), _ReferenceScorer,
          obs_half, half),
