@@ -1,4 +1,5 @@
-"""fasttrack calibrate against the studio's calibration takes (known cameras), and its one-line errors.
+"""fasttrack calibrate against the studio's calibration takes (known cameras), with and without the
+bundle adjustment, and its one-line errors.
 
 The calibration take: the quad rig's BW1 and BW2 at 640×480 (the preset's size; at 320×240 the
 floor board's squares are ~6 px tall and centres come out 20–90 mm off), 12 hand-held views each
@@ -55,6 +56,15 @@ def test_calibrate_command_recovers_the_studio_cameras(boards, tmp_path, capsys)
     # the intrinsics RMS it prints is small, as the targets need
     rms = [float(s.split("intrinsics RMS ")[1].split(" px")[0]) for s in out.splitlines() if "intrinsics RMS" in s]
     assert len(rms) == 2 and max(rms) < 0.5
+    # the poses are bundle-adjusted over the floor frames (the RMS before and after printed); --bundle none
+    # keeps each camera's one-view pose
+    assert "floor board, bundle-adjusted" in out and "bundle adjustment: floor views RMS" in out
+    assert main(["calibrate", str(boards), "--out", str(tmp_path / "plain"), "--bundle", "none"]) == 0
+    out = capsys.readouterr().out
+    assert "bundle" not in out and "pose from the floor board (RMS" in out
+    plain = read_rig_file(tmp_path / "plain" / "rig.json")
+    for cam in plain.cameras:
+        _check(cam, truth[cam.name])
 
 
 def test_chained_camera_without_the_floor_board(boards):
@@ -134,6 +144,7 @@ def test_bad_input_one_line_errors(boards, tmp_path, capsys):
     _one_line(capsys, ["calibrate", str(f), "--board", "9x6"], "--board '9x6'", "COLSxROWSxSQUARE_MM")
     _one_line(capsys, ["calibrate", str(f), "--board", "8x6x60"], "one count of inner corners must be odd")
     _one_line(capsys, ["calibrate", str(tmp_path / "none"), "--board", "9x6x60"], "no such calibration folder")
+    _one_line(capsys, ["calibrate", str(f), "--board", "9x6x60", "--floor-frames", "0"], "--floor-frames: at least 1")
     with pytest.raises(InputError, match="at least 3 views"):
         imgs, labs = read_views(boards / "intrinsics" / "BW1.avi")
         from fasttrack.vision.calibrate import calibrate_intrinsics

@@ -112,12 +112,17 @@ def _compose(imgs, cameras, pose, body, markers, tracked, shape, cell, caption) 
         drawn = draw_pose(img, pose, body, cam, markers)
         small = cv2.resize(drawn, (cw, ch), interpolation=cv2.INTER_AREA)
         label = cam.name + ("" if cam.name in tracked else " (not tracked)")
-        cv2.putText(small, label, (6, 16), cv2.FONT_HERSHEY_SIMPLEX, 0.45, CAPTION, 1, cv2.LINE_AA)
+        _text(small, label, (6, 16))
         r, c = divmod(k, cols)
         out[r * ch:(r + 1) * ch, c * cw:(c + 1) * cw] = small
-    cv2.putText(out, caption.strip(), (6, out.shape[0] - 8), cv2.FONT_HERSHEY_SIMPLEX, 0.45, CAPTION, 1,
-                cv2.LINE_AA)
+    _text(out, caption.strip(), (6, out.shape[0] - 8))
     return out
+
+
+def _text(img, text: str, at) -> None:
+    """Light text with a dark outline (readable on the floor and on the walls)."""
+    cv2.putText(img, text, at, cv2.FONT_HERSHEY_SIMPLEX, 0.45, (0, 0, 0), 3, cv2.LINE_AA)
+    cv2.putText(img, text, at, cv2.FONT_HERSHEY_SIMPLEX, 0.45, CAPTION, 1, cv2.LINE_AA)
 
 
 class _NoCodec(Exception):

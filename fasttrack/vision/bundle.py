@@ -11,10 +11,11 @@ views keep its intrinsics honest while they move:
 over the camera poses (R_c, t_c), the floor boards' world poses (R_k, T_k) of frames k ≥ 1
 (frame 0 *is* the world: R_0 = I, T_0 = 0), and with ``refine_intrinsics`` each camera's fx, fy,
 cx, cy, k1, k2, p1, p2 (k3 kept) and its hand-held boards' poses (R_h, t_h). π_c is OpenCV's
-pinhole with radial-tangential distortion, ρ the Huber loss at 1 px (a misdetected corner pulls
-linearly, not quadratically). ``scipy.optimize.least_squares`` (trust region reflective) with the
-Jacobian's sparsity pattern (each residual sees one camera and one board), rotations as Rodrigues
-vectors. The figures (:class:`BundleResult`): the floor views' RMS reprojection before and after
+pinhole with radial-tangential distortion, ρ the Huber loss at 1 px on a corner's reprojection
+distance (a misdetected corner pulls linearly, not quadratically). Solved by Levenberg–Marquardt
+(:func:`levenberg_marquardt`: the Jacobian by finite differences over its sparsity pattern — each
+residual sees one camera and one board — and the small normal equations solved densely),
+rotations as Rodrigues vectors. The figures (:class:`BundleResult`): the floor views' RMS reprojection before and after
 (and the hand-held views' where refined).
 """
 from __future__ import annotations
@@ -23,7 +24,7 @@ from dataclasses import dataclass, replace
 
 import cv2
 import numpy as np
-from scipy.optimize import least_squares
+from scipy.optimize._numdiff import approx_derivative, group_columns
 from scipy.sparse import coo_matrix
 
 from .calibrate import Pose, as_view
@@ -78,6 +79,57 @@ def project(Xc: np.ndarray, intr: np.ndarray, k3: np.ndarray) -> np.ndarray:
     xd = x * radial + 2.0 * p1 * x * y + p2 * (r2 + 2.0 * x * x)
     yd = y * radial + p1 * (r2 + 2.0 * y * y) + 2.0 * p2 * x * y
     return np.stack([fx * xd + cx, fy * yd + cy], axis=1)
+
+
+def _huber_weights(r: np.ndarray) -> np.ndarray:
+    """IRLS weights (per residual) of the Huber loss on each point's reprojection distance."""
+    d = np.linalg.norm(r.reshape(-1, 2), axis=1)
+    w = np.where(d <= HUBER_PX, 1.0, HUBER_PX / np.maximum(d, 1e-12))
+    return np.repeat(w, 2)
+
+
+def _huber_cost(r: np.ndarray) -> float:
+    d = np.linalg.norm(r.reshape(-1, 2), axis=1)
+    return float(np.sum(np.where(d <= HUBER_PX, 0.5 * d * d, HUBER_PX * (d - 0.5 * HUBER_PX))))
+
+
+def levenberg_marquardt(fun, x0: np.ndarray, sparsity, max_iter: int = 60, tol: float = 1e-10):
+    """Minimise the Huber cost of the residuals ``fun(x)`` (points' (u, v) pairs) from ``x0``: returns (x, r).
+
+    Levenberg–Marquardt on the normal equations (J'WJ + λ diag(J'WJ)) δ = −J'W r with the IRLS weights W
+    of the Huber loss; J by forward differences over the sparsity pattern's column groups (a residual
+    sees one camera and one board, so a few dozen evaluations give all columns). The normal matrix is
+    as small as the parameters (a few hundred), so each step is one small dense solve.
+    """
+    groups = group_columns(sparsity)
+    x = np.asarray(x0, dtype=np.float64).copy()
+    r = fun(x)
+    cost = _huber_cost(r)
+    lam = 1e-3
+    for _ in range(max_iter):
+        J = approx_derivative(fun, x, method="2-point", f0=r, sparsity=(sparsity, groups)).tocsr()
+        w = _huber_weights(r)
+        JW = J.multiply(w[:, None]).tocsr()
+        A = (J.T @ JW).toarray()
+        g = J.T @ (w * r)
+        D = np.maximum(np.diag(A), 1e-12)
+        improved = False
+        for _ in range(12):
+            try:
+                dx = np.linalg.solve(A + lam * np.diag(D), -g)
+            except np.linalg.LinAlgError:
+                lam *= 10.0
+                continue
+            rn = fun(x + dx)
+            cn = _huber_cost(rn)
+            if np.isfinite(cn) and cn < cost:
+                x, r, done = x + dx, rn, (cost - cn) < tol * max(cost, 1e-30)
+                cost, lam, improved = cn, max(lam / 10.0, 1e-9), True
+                break
+            lam *= 10.0
+        if not improved or done:
+            break
+    return x, r
 
 
 def _intr_vector(it) -> np.ndarray:
@@ -184,9 +236,7 @@ def bundle_adjust(intrinsics: dict, poses: dict, floor_views: dict, board_world:
         return float(np.sqrt(np.mean(np.sum(e * e, axis=1)))) if len(e) else float("nan")
 
     r0 = residuals(x0)
-    sol = least_squares(residuals, x0, jac_sparsity=S, method="trf", loss="huber", f_scale=HUBER_PX,
-                        x_scale="jac", xtol=1e-10, ftol=1e-10, max_nfev=200)
-    x, r1 = sol.x, sol.fun
+    x, r1 = levenberg_marquardt(residuals, x0, S)
     new_intr, new_poses = {}, {}
     for c in names:
         i = ci[c]
