@@ -33,7 +33,7 @@ import h5py
 import numpy as np
 import yaml
 
-from .config import config_class, model_config_text
+from .config import config_class, model_config_text, model_settings
 from .errors import InputError
 from .io import host_tag
 from .schema import to_dict
@@ -365,7 +365,6 @@ def validate_config(cfg, config_path=None) -> list[str]:
         check_take_videos(take)
     check_resources(cfg, config_path)
     # cycle: artefacts imports checks (and the tracker's stack loads only for this check)
-    from .experiment.artefacts import model_settings
     from .experiment.plan import methods_of
     from .tracking.initial import read_pose_file
     for m in methods_of(cfg):

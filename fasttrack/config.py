@@ -90,6 +90,27 @@ def resolve_method(cfg, method):
     return out
 
 
+def model_settings(cfg, method) -> ModelSettings | None:
+    """The method's ModelSettings: the config's ``model:`` section with the method's overrides, as
+    resolved when the config was loaded (:func:`resolve_method`; None for the baseline)."""
+    if method.model_settings is not None and _resolved_for(cfg, method):
+        return method.model_settings
+    return resolve_method(cfg, method).model_settings        # a method of another config, or made apart
+
+
+def tracker_settings(cfg, method):
+    """The TrackerSettings the method is tracked with: ``tracker:`` with the method's ``filter``, ``tau``,
+    ``gibbs_steps`` and ``fallback``, as resolved when the config was loaded."""
+    if method.tracker is not None and _resolved_for(cfg, method):
+        return method.tracker
+    return resolve_method(cfg, method).tracker
+
+
+def _resolved_for(cfg, method) -> bool:
+    """True iff ``method`` is one of ``cfg``'s own methods (so resolved against it when it was loaded)."""
+    return any(m is method for m in cfg.methods)
+
+
 def load_config(path, overrides: dict | None = None):
     """Load and validate a YAML config; ``output`` defaults to ``runs/<name>`` beside the config."""
     path = Path(path)

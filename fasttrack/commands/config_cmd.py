@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import yaml
 
-from ..config import dump_config, load_config, to_dict
+from ..config import dump_config, load_config, model_settings, to_dict, tracker_settings
 
 HELP = "validate a config file (config check FILE) or print it resolved (config show FILE)"
 
@@ -21,16 +21,13 @@ def add_arguments(p):
 def resolved_models(cfg) -> str:
     """Every model method's ModelSettings after its overrides and its ``recipe``, and how the tracker
     samples it (G, τ_test, Baseline share, tempered share and its τ: the method's values or the tracker's), as YAML text."""
-    # start-up: the command's stack loads when it runs (the CLI and --help stay fast)
-    from ..experiment.artefacts import model_settings
     out = {}
     for m in cfg.methods:
         if m.dynamics != "model" or m.model_file is not None:
             continue
         d = to_dict(model_settings(cfg, m))
-        d["tracking"] = {"gibbs_steps": m.gibbs_steps if m.gibbs_steps is not None else cfg.tracker.gibbs_steps,
-                         "tau": m.tau if m.tau is not None else cfg.tracker.tau,
-                         "fallback": m.fallback if m.fallback is not None else cfg.tracker.prior_fallback,
+        t = tracker_settings(cfg, m)
+        d["tracking"] = {"gibbs_steps": t.gibbs_steps, "tau": t.tau, "fallback": t.prior_fallback,
                          "tempered": m.tempered, "tempered_tau": m.tempered_tau}
         out[m.name] = d
     if not out:

@@ -41,7 +41,7 @@ from pathlib import Path
 import h5py
 
 from ..checks import train_for_run      # resumes or removes an interrupted run's checkpoint
-from ..config import dump_config, resolve_method
+from ..config import dump_config, model_settings
 from ..errors import FasttrackError, InputError
 from ..io import write_text
 from ..models.io import load_model
@@ -200,27 +200,6 @@ def unreadable_observations(path: Path) -> str | None:
 # ----------------------------------------------------------------------------------------------
 # priors
 # ----------------------------------------------------------------------------------------------
-
-def model_settings(cfg, method: MethodSpec) -> ModelSettings | None:
-    """The method's ModelSettings: the config's ``model:`` section with the method's overrides, as
-    resolved when the config was loaded (fasttrack.config.resolve_method; None for the baseline)."""
-    if method.model_settings is not None and _resolved_for(cfg, method):
-        return method.model_settings
-    return resolve_method(cfg, method).model_settings        # a method of another config, or made apart
-
-
-def tracker_settings(cfg, method: MethodSpec):
-    """The TrackerSettings the method is tracked with: ``tracker:`` with the method's ``filter``, ``tau``,
-    ``gibbs_steps`` and ``fallback``, as resolved when the config was loaded."""
-    if method.tracker is not None and _resolved_for(cfg, method):
-        return method.tracker
-    return resolve_method(cfg, method).tracker
-
-
-def _resolved_for(cfg, method: MethodSpec) -> bool:
-    """True iff ``method`` is one of ``cfg``'s own methods (so resolved against it when it was loaded)."""
-    return any(m is method for m in cfg.methods)
-
 
 #: model settings that change how a trained prior is used (prediction), not how it is trained: a
 #: prior's stamp holds them at these values (their former defaults, so priors trained before stay current)

@@ -24,7 +24,7 @@ from .. import __version__
 from .._jit import set_threads
 from ..body.kinematics import pose_markers
 from ..body.model import standing_height as body_rest_height
-from ..config import dump_config
+from ..config import dump_config, tracker_settings
 from ..errors import InputError
 from ..evaluation.metrics import marker_errors
 from ..io import atomic_path
@@ -41,7 +41,7 @@ from ..tracking.scoring import PoseLikelihood, pose_likelihood
 from ..vision.observe import StoredObservations
 from . import artefacts
 from .artefacts import (PREDICTION_ONLY, job_inputs, job_is_current, job_stamp, log, method_models,
-                        model_settings, observations_path, tracker_settings)
+                        model_settings, observations_path)
 from .collect import JOB_FORMAT, LOW_ESS_FRACTION, collect
 from .plan import Job, job_path, method_by_name, plan_jobs
 from .body import job_body
