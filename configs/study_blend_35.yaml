@@ -80,3 +80,7 @@ methods:
   - {name: l2_final_t100, dynamics: model, model: {components: 2, labelled: true, final_mean_field: true}, tau: 100.0}
   - {name: l2_taylor_t100, dynamics: model, model: {components: 2, labelled: true, recipe: taylor, epochs: 500}, gibbs_steps: 30, tau: 100.0}
   - {name: l2_own_t100, dynamics: model, model: {components: 2, labelled: true, component_norm: own}, tau: 100.0}
+  # departure: a tempered share of the proposal, tau_test 1 for most particles, tempered_tau 100 for the share
+  - {name: l2_tempered05, dynamics: model, model: {components: 2, labelled: true}, tempered: 0.05}
+  - {name: l2_tempered, dynamics: model, model: {components: 2, labelled: true}, tempered: 0.1}
+  - {name: l2_tempered20, dynamics: model, model: {components: 2, labelled: true}, tempered: 0.2}

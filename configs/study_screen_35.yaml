@@ -107,3 +107,7 @@ methods:
   # imCRBM-10U with the settings of docs/RESULTS.md section 5 (10x rates, tracked at tau = 100)
   - {name: u10_s5, dynamics: model, model: {components: 10, lr: 1.0e-2, lr_A: 1.0e-4}, tau: 100.0}
   - {name: u10_taylor_t100, dynamics: model, model: {components: 10, recipe: taylor, epochs: 500}, gibbs_steps: 30, tau: 100.0}
+  # departure: a tempered share of the proposal, tau_test 1 for most particles, tempered_tau 100 for the share
+  - {name: l2_tempered05, dynamics: model, model: {components: 2, labelled: true}, tempered: 0.05}
+  - {name: l2_tempered, dynamics: model, model: {components: 2, labelled: true}, tempered: 0.1}
+  - {name: l2_tempered20, dynamics: model, model: {components: 2, labelled: true}, tempered: 0.2}
