@@ -26,7 +26,7 @@ numeric constants of the vision kernels.
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import ClassVar
+from typing import ClassVar, Literal
 
 from ..schema import bounded
 
@@ -41,8 +41,6 @@ class ObserveSettings:
     # ------------------------------------------------------------------------------------------
     # --- observation processing --- (owner: observation task; fasttrack.vision.background / observe)
     # Foreground lengths are full-resolution pixels; edge-map lengths are pixels at `scale`.
-    import typing as _typing          # class-local alias so the Literal annotation below resolves
-
     var_floor: float = bounded(9.0, gt=0, doc="floor of the per-pixel background variance, grey levels²")
     fg_threshold: float = bounded(4.0, gt=0, doc="Mahalanobis distance (σ units) above which a pixel is foreground")
     shadow: bool = True
@@ -55,7 +53,7 @@ class ObserveSettings:
     close_size: int = bounded(7, ge=0, doc="morphological closing, elliptic kernel diameter (0: off)")
     min_area: int = bounded(150, ge=0, doc="connected components smaller than this (pixels) are dropped")
     max_components: int = bounded(0, ge=0, doc="keep only the largest N components (0: all)")
-    edge_method: "_typing.Literal['canny', 'gradient']" = "canny"
+    edge_method: Literal["canny", "gradient"] = "canny"
     edge_blur: float = bounded(1.0, ge=0, doc="Gaussian σ before edge detection (0: none)")
     canny_low: float = bounded(30.0, ge=0, doc="Canny hysteresis low threshold (L2 gradient)")
     canny_high: float = bounded(80.0, ge=0, doc="Canny hysteresis high threshold (L2 gradient)")
