@@ -340,6 +340,8 @@ def prepare(cfg, progress=log) -> Prepared:
     folder = ensure_take(cfg, progress)
     check_init(cfg)
     obs = ensure_observations(cfg, progress)
+    from .body import ensure_body     # cycle: experiment.body imports artefacts
+    ensure_body(cfg, progress)        # an estimated body, once before the jobs (sweep workers read it)
     models = {}
     for m in methods_of(cfg):
         path, lower = method_models(cfg, m)

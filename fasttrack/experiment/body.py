@@ -125,6 +125,15 @@ def estimated_body(cfg, take, progress=log):
     return res.body, _record(res.theta, res.body, res.score, res.first_score, res.frames)
 
 
+def ensure_body(cfg, progress=log) -> None:
+    """Fit and keep the estimated body once, before the jobs (fasttrack.experiment.artefacts.prepare), so
+    that the workers of a sweep read it instead of each fitting it; nothing where it is not estimated."""
+    from .takes import load_take, take_dir
+    take = load_take(take_dir(cfg))
+    if body_choice(cfg.tracker, take.body)[1]:
+        estimated_body(cfg, take, progress)
+
+
 def job_body(cfg, take, progress=log):
     """(body, record) a job tracks with (module docstring); record {} unless the body was estimated."""
     body, estimate = body_choice(cfg.tracker, take.body)
@@ -147,4 +156,4 @@ def reported_body(cfg, take):
     return start_body(fixed, lengths)
 
 
-__all__ = ["body_stamp_part", "cached_fit", "estimated_body", "fit_key", "job_body", "reported_body"]
+__all__ = ["body_stamp_part", "cached_fit", "ensure_body", "estimated_body", "fit_key", "job_body", "reported_body"]
