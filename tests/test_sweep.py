@@ -14,7 +14,7 @@ import pytest
 
 from fasttrack import cli
 from fasttrack.errors import InputError, RunError
-from fasttrack.experiment import sweep
+from fasttrack.experiment import pools, sweep
 
 TESTS = str(Path(__file__).resolve().parent)
 sys.path.insert(0, TESTS)
@@ -130,6 +130,7 @@ def test_killed_worker_keeps_finished_files_and_rerun_completes(fake):
     for p in done.values():                                   # whole files only
         assert "value" in h5py.File(p, "r")
     # the pool kills a worker that may be writing: its temporary is removed before that job reruns
+    (out / "jobs").mkdir(exist_ok=True)     # absent when the crash broke the pool before any job ended
     (out / "jobs" / f".{victim}.x1y2.tmp.h5").touch()
     (out / f"crash-{victim}").unlink()
     res = sweep.run_sweep(cfg, workers=2, stream=io.StringIO())
@@ -205,7 +206,7 @@ def test_dask_backend_without_a_scheduler_starts_a_local_cluster(fake):
 def test_unreachable_scheduler_is_a_one_line_error(fake, monkeypatch):
     pytest.importorskip("dask.distributed")
     cfg, _ = fake
-    monkeypatch.setattr(sweep, "DASK_CONNECT_TIMEOUT", 1.0)
+    monkeypatch.setattr(pools, "DASK_CONNECT_TIMEOUT", 1.0)
     with pytest.raises(InputError, match=r"--scheduler tcp://127.0.0.1:9: cannot connect to the Dask scheduler"):
         sweep.run_sweep(cfg, scheduler="tcp://127.0.0.1:9", stream=io.StringIO())
 

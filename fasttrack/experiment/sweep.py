@@ -14,7 +14,8 @@ Workers receive only small picklable things — the config path, the resolved
 output folder and the job's fields — and re-read what ``prepare`` wrote, so no
 model or video crosses a process boundary.
 
-Pools (joblib.Parallel, one task per job, finished jobs reported as they come):
+Pools (joblib.Parallel, one task per job, finished jobs reported as they come; built in
+:mod:`fasttrack.experiment.pools`):
 
 * ``loky`` (default): ``workers`` local processes. Each is spawned with
   ``NUMBA_NUM_THREADS = threads_per_worker`` and every BLAS/OpenMP pool
@@ -42,27 +43,23 @@ import dataclasses
 import fnmatch
 import glob
 import os
-import re
-import signal
 import sys
-import threading
 import time
 import traceback
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Callable, Optional, TextIO
 
-import joblib
 import numba
 from joblib import Parallel, delayed, parallel_config
-from joblib._parallel_backends import LokyBackend
 
 from ..config import load_config
-from ..errors import FasttrackError, InputError, RunError
+from ..errors import InputError, RunError
 from ..io import write_text
 from .artefacts import job_is_current, prepare
 from .collect import collect
 from .plan import Job, job_path, plan_jobs
+from .pools import dask_client, default_workers, limit_threads, one_line, pinned_loky_backend
 from .runner import run_job
 
 
@@ -85,12 +82,6 @@ RUNNER = Runner(plan_jobs, prepare, run_job, collect, job_path, job_is_current, 
 
 BACKENDS = ("loky", "dask")
 
-#: seconds to wait for a Dask scheduler to answer
-DASK_CONNECT_TIMEOUT = 30.0
-
-#: thread pools pinned to one thread in every worker (Numba gets ``threads_per_worker``)
-SINGLE_THREAD_VARS = ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS", "BLIS_NUM_THREADS",
-                      "VECLIB_MAXIMUM_THREADS", "NUMEXPR_NUM_THREADS")
 
 
 # ----------------------------------------------------------------------------------------------
@@ -112,33 +103,8 @@ class SweepResult:
 # worker side
 # ----------------------------------------------------------------------------------------------
 
-def limit_threads(threads: int, set_env: bool = True) -> int:
-    """Pin this process: BLAS/OpenMP pools at 1 and Numba at ``threads``; return Numba's count.
-
-    The variables only act on libraries loaded after the call; ``numba.set_num_threads`` acts at
-    once but cannot exceed the pool size Numba started with (``NUMBA_NUM_THREADS`` of the worker's
-    spawn environment), so the count in effect is returned.
-    """
-    if set_env:
-        for var in SINGLE_THREAD_VARS:
-            os.environ[var] = "1"
-    n = max(1, min(int(threads), numba.config.NUMBA_NUM_THREADS))
-    numba.set_num_threads(n)
-    return n
-
-
 def _silent(*args, **kwargs) -> None:
     """A progress callback that prints nothing."""
-
-
-def _one_line(exc: BaseException) -> str:
-    text = " ".join(str(exc).split())
-    if len(text) > 200:  # loky's and dask's long explanations: first sentence and any exit codes
-        codes = re.search(r"exit codes of the workers are (\{.*?\})", text)
-        text = text.split(". ")[0] + (f" (worker exit codes {codes.group(1)})" if codes else "")
-    if isinstance(exc, FasttrackError):
-        return text or type(exc).__name__
-    return f"{type(exc).__name__}: {text}" if text else type(exc).__name__
 
 
 def _run_one(runner: Runner, config: str, overrides: dict, job_fields: dict, key: str, threads: int,
@@ -162,7 +128,7 @@ def _run_one(runner: Runner, config: str, overrides: dict, job_fields: dict, key
         out["path"] = str(path)
         (Path(overrides["output"]) / "jobs" / f"{key}.error.txt").unlink(missing_ok=True)
     except Exception as e:  # a job's failure is data; the pool goes on
-        out["error"] = _one_line(e)
+        out["error"] = one_line(e)
         try:
             write_text(Path(overrides["output"]) / "jobs" / f"{key}.error.txt", traceback.format_exc())
         except Exception:
@@ -251,68 +217,6 @@ def remove_temporaries(paths) -> int:
             tmp.unlink(missing_ok=True)
             n += 1
     return n
-
-
-def _pinned_loky_backend():
-    """joblib's loky backend whose workers start with Numba at ``inner_max_num_threads`` and BLAS at 1.
-
-    joblib's own loky backend sets every pool variable, BLAS included, to
-    ``inner_max_num_threads``; numpy has loaded its BLAS before a task runs, so the
-    BLAS count must be right in the spawn environment.
-    """
-    class PinnedLokyBackend(LokyBackend):
-        def _prepare_worker_env(self, n_jobs):
-            env = super()._prepare_worker_env(n_jobs)
-            for var in SINGLE_THREAD_VARS:
-                env[var] = "1"
-            env["NUMBA_NUM_THREADS"] = str(self.inner_max_num_threads or 1)
-            return env
-
-        def configure(self, *args, **kwargs):
-            n_jobs = _sigint_blocked(super().configure)(*args, **kwargs)  # the executor may spawn here
-            executor = getattr(self, "_workers", None)
-            spawn = getattr(executor, "_adjust_process_count", None)
-            if spawn is not None and not getattr(spawn, "sigint_blocked", False):
-                executor._adjust_process_count = _sigint_blocked(spawn)
-            self.executor = executor
-            return n_jobs
-
-        def shutdown(self):
-            """Stop the workers now, not at interpreter exit (where a Ctrl-C prints a traceback)."""
-            executor = getattr(self, "executor", None)
-            if executor is not None:
-                executor.shutdown(wait=True)
-
-    return PinnedLokyBackend()
-
-
-def _sigint_blocked(spawn: Callable) -> Callable:
-    """``spawn`` run with SIGINT ignored, so the worker processes it starts inherit the ignore.
-
-    A terminal's Ctrl-C goes to the whole process group, and a worker interrupted while its
-    interpreter starts prints a traceback. An ignored signal stays ignored across fork and exec
-    (and Python then installs no handler), so the workers never see SIGINT: this process gets it,
-    stops the pool and says what is on disk. (A signal *mask* would not do: the multiprocessing
-    resource tracker unblocks SIGINT while a worker is launched.) Python sets handlers in the main
-    thread only; a worker the pool respawns from another thread starts unprotected. A Ctrl-C in
-    the milliseconds of a spawn is dropped; the next one stops the sweep.
-    """
-    def blocked(*args, **kwargs):
-        if threading.current_thread() is not threading.main_thread():
-            return spawn(*args, **kwargs)
-        old = signal.signal(signal.SIGINT, signal.SIG_IGN)
-        try:
-            return spawn(*args, **kwargs)
-        finally:
-            signal.signal(signal.SIGINT, old)
-
-    blocked.sigint_blocked = True
-    return blocked
-
-
-def default_workers(threads_per_worker: int = 1) -> int:
-    """Local cores (joblib.cpu_count, which honours affinity and cgroup quotas) over threads per worker."""
-    return max(1, joblib.cpu_count() // max(1, threads_per_worker))
 
 
 def run_sweep(config, *, workers: int | None = None, backend: str | None = None, scheduler: str | None = None,
@@ -410,19 +314,19 @@ def _execute(todo, config, overrides, runner, threads, backend, scheduler, n_wor
             progress.job_finished(out["key"], out["seconds"], out["error"])
 
     def broken(e):
-        return RunError(f"{config}: the worker pool failed ({_one_line(e)}) with {count_done()} of "
+        return RunError(f"{config}: the worker pool failed ({one_line(e)}) with {count_done()} of "
                         f"{progress.total} job files on disk; they are kept, rerun the sweep to do the rest")
 
     try:
         if backend == "loky":
             n = min(n_workers, len(todo))
             # n == 1 runs in this process (joblib's sequential backend): leave its environment alone
-            pool = _pinned_loky_backend()
+            pool = pinned_loky_backend()
             with parallel_config(backend=pool, inner_max_num_threads=threads):
                 consume(Parallel(n_jobs=n, batch_size=1, return_as="generator_unordered")(tasks(n == 1)))
             pool.shutdown()
         else:
-            with _dask_client(scheduler, n_workers) as client:
+            with dask_client(scheduler, n_workers) as client:
                 if sum(client.ncores().values()) > 1:
                     with parallel_config(backend="dask", client=client):
                         consume(Parallel(n_jobs=-1, batch_size=1,
@@ -439,36 +343,3 @@ def _execute(todo, config, overrides, runner, threads, backend, scheduler, n_wor
         raise
     except Exception as e:  # a killed worker, a lost scheduler
         raise broken(e) from e
-
-
-class _dask_client:
-    """Context: a dask.distributed Client on ``scheduler``, or on a local cluster of ``n_workers``."""
-
-    def __init__(self, scheduler, n_workers):
-        self.scheduler, self.n_workers = scheduler, n_workers
-        self.cluster = self.client = None
-
-    def __enter__(self):
-        try:
-            from dask.distributed import Client, LocalCluster
-        except ImportError as e:
-            raise InputError(f"the dask backend needs dask.distributed ({e}); "
-                             f"install it with: pip install 'dask[distributed]'") from e
-        if self.scheduler:
-            try:
-                self.client = Client(self.scheduler, timeout=DASK_CONNECT_TIMEOUT, set_as_default=False)
-            except (OSError, TimeoutError, ValueError) as e:
-                raise InputError(f"--scheduler {self.scheduler}: cannot connect to the Dask scheduler "
-                                 f"({_one_line(e)}); check the address or start one with `dask scheduler`")
-        else:
-            self.cluster = LocalCluster(n_workers=self.n_workers or default_workers(), threads_per_worker=1,
-                                        processes=True, host="127.0.0.1", dashboard_address=None)
-            self.client = Client(self.cluster, set_as_default=False)
-        return self.client
-
-    def __exit__(self, *exc):
-        if self.client is not None:
-            self.client.close()
-        if self.cluster is not None:
-            self.cluster.close()
-        return False
