@@ -50,7 +50,7 @@ import numba
 import numpy as np
 from llvmlite import ir
 from numba.core import cgutils, types
-from numba.extending import intrinsic
+from numba.extending import intrinsic, overload
 
 from .._jit import njit
 
@@ -423,6 +423,84 @@ def half_sq_dist(x, c):
     return 0.5 * (((s0 + s1) + (s2 + s3)))
 
 
+#: draws per group of :func:`compress_flags` (one vector of 16 int32)
+COMPRESS_LANES = 16
+
+
+def compress_flags(idx, n16):
+    """For the first n16 groups of COMPRESS_LANES 0/1 flags in idx (int32, 1-D C), in order: the
+    indices of the 1s written to idx[n:] (n counting the 1s so far; in place, as a write never passes
+    the group being read); returns n. Entries of idx from n to 16·n16 are left undefined. This Python
+    body is what runs without JIT or without AVX-512; compiled for an AVX-512 CPU, the overload below
+    does each group with one register compress (``vpcompressd``) and one vector store, the same list."""
+    n = 0
+    for j in range(COMPRESS_LANES * n16):
+        f = idx[j]
+        idx[n] = j
+        n += f
+    return n
+
+
+def _host_has_avx512() -> bool:
+    try:
+        import llvmlite.binding as llvm
+        feats = llvm.get_host_cpu_features()
+        return bool(feats.get("avx512f", False))
+    except Exception:                                   # noqa: BLE001 — no feature list: take the scalar path
+        return False
+
+
+@intrinsic
+def _compress_groups(typingctx, idx, n16):
+    """:func:`compress_flags` in LLVM IR for AVX-512: per group t, mask = flags ≠ 0, the indices
+    16t .. 16t + 15 compressed under the mask into the low lanes of a register (the register form;
+    the memory form is microcoded and slow on some CPUs), stored whole at idx + n (its lanes past
+    the count land inside the group just read), n += popcount(mask)."""
+    if not (isinstance(idx, types.Array) and idx.ndim == 1 and idx.layout == "C" and idx.dtype == types.int32
+            and isinstance(n16, types.Integer)):
+        return None
+    sig = types.intp(idx, n16)
+
+    def codegen(context, builder, sig, args):
+        i1, i16, i32, i64 = ir.IntType(1), ir.IntType(16), ir.IntType(32), ir.IntType(64)
+        L = COMPRESS_LANES
+        v = ir.VectorType(i32, L)
+        data = context.make_array(sig.args[0])(context, builder, args[0]).data
+        count = context.cast(builder, args[1], sig.args[1], types.int64)
+        compress = cgutils.get_or_insert_function(builder.module, ir.FunctionType(
+            v, [v, v, ir.VectorType(i1, L)]), f"llvm.x86.avx512.mask.compress.v{L}i32")
+        ctpop = builder.module.declare_intrinsic("llvm.ctpop", [i16])
+        iota = ir.Constant(v, list(range(L)))
+        zero = ir.Constant(v, [0] * L)
+        splat0 = ir.Constant(v, [0] * L)
+
+        def body(t, accs):
+            n = accs[0]
+            base = builder.mul(t, ir.Constant(i64, L))
+            flags = builder.load(builder.bitcast(builder.gep(data, [base]), v.as_pointer()), align=4)
+            mask = builder.icmp_unsigned("!=", flags, zero)
+            b = builder.insert_element(ir.Constant(v, ir.Undefined), builder.trunc(base, i32), ir.Constant(i32, 0))
+            vals = builder.add(iota, builder.shuffle_vector(b, ir.Constant(v, ir.Undefined), splat0))
+            packed = builder.call(compress, [vals, zero, mask])
+            builder.store(packed, builder.bitcast(builder.gep(data, [n]), v.as_pointer()), align=4)
+            got = builder.zext(builder.call(ctpop, [builder.bitcast(mask, i16)]), i64)
+            return [builder.add(n, got)]
+        (n,) = _lane_loop(builder, count, [ir.Constant(i64, 0)], body)
+        return n
+    return sig, codegen
+
+
+@overload(compress_flags, jit_options={"cache": True})
+def _compress_flags_jit(idx, n16):
+    if not (isinstance(idx, types.Array) and idx.ndim == 1 and idx.layout == "C" and idx.dtype == types.int32) \
+            or not _host_has_avx512():
+        return compress_flags                           # the plain loop, compiled
+
+    def impl(idx, n16):
+        return _compress_groups(idx, n16)
+    return impl
+
+
 # ----------------------------------------------------------------------------------------------
 # the model's conditionals for one item
 # ----------------------------------------------------------------------------------------------
@@ -503,9 +581,14 @@ def hidden_probs(a, e, off, H, prob):
 
 @njit
 def compact_active(idx, H):
-    """idx[:H] holds 0/1 draws; rewrite idx[:n] as the indices of the 1s (in order) and return n."""
-    n = 0
-    for j in range(H):
+    """idx[:H] holds 0/1 draws; rewrite idx[:n] as the indices of the 1s (in order) and return n.
+
+    The whole groups of COMPRESS_LANES draws go through :func:`compress_flags` (one vector
+    compress-store per group where the CPU has one), the rest one by one; either way idx[:n] is the
+    same list."""
+    n16 = H // COMPRESS_LANES
+    n = compress_flags(idx, n16)
+    for j in range(COMPRESS_LANES * n16, H):
         f = idx[j]
         idx[n] = j
         n += f
