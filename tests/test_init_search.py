@@ -132,3 +132,20 @@ def test_smooth_start_two_way_cancels_the_lag_of_both_passes():
     np.testing.assert_allclose(one[:, 0], walk[:2, 0] + 30.0)
     np.testing.assert_allclose(both[:, 0], walk[:2, 0], atol=1e-9)
     np.testing.assert_array_equal(both[:, 3:], back[:2, 3:])     # yaw and joint angles as before
+
+
+def test_polish_start_refits_each_row_and_keeps_the_step():
+    """search.polish: start rows 40 mm off the walker are re-fitted closer, never to a lower likelihood,
+    and the root's (x, y) step between the rows is the one given."""
+    from fasttrack.tracking.initial import polish_start
+    x = _walk(0.3, frames=2)
+    obs = make_synthetic_observation(x, BODY, CAMS, scale=0.25)
+    lik = PoseLikelihood(BODY, LikelihoodSettings())
+    off = x.copy()
+    off[:, 0] += 40.0
+    off[1, :2] += (3.0, -2.0)                                   # a step that is not the walker's
+    out = polish_start(off, obs, [0, 1], lik.bind, BODY, rounds=2, layers=3, particles=80,
+                       rng=np.random.default_rng(3))
+    np.testing.assert_allclose(out[1, :2] - out[0, :2], off[1, :2] - off[0, :2])
+    assert lik.score(out[:1], obs[0])[0] >= lik.score(off[:1], obs[0])[0]
+    assert abs(out[0, 0] - x[0, 0]) < 30.0, (out[0, 0], x[0, 0])

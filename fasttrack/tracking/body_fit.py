@@ -91,26 +91,11 @@ def fit_frames(window, k: int) -> list[int]:
 
 
 def _refit(x0, loglik, fit, rng, survival: float, shrink: float, body):
-    """(pose, score): ``fit.rounds`` annealed steps from x0 on one frame (step 2)."""
-    from ..body.kinematics import validity
-    from .dynamics import BaselineDynamics
-    from .filters import AnnealedPF, Particles
+    """(pose, score): ``fit.rounds`` annealed steps from x0 on one frame (step 2; never worse than x0)."""
+    from .initial import refit_pose
     from .settings import DiffusionSettings
-    from .weights import Weights
-    P = int(fit.particles)
     std = DiffusionSettings(position=FIT_POSITION, angle=FIT_ANGLE).std()
-    filt = AnnealedPF(BaselineDynamics(std), layers=fit.layers, survival=survival, shrink=shrink)
-    parts = Particles({"poses": np.tile(x0, (P, 1))}, Weights.uniform(P))
-    for _ in range(int(fit.rounds)):
-        parts, s = filt.step(parts, loglik, rng)
-    est = np.array(s.estimate)
-    if s.degenerate or not validity(est[None], body)[0]:
-        est = np.array(s.weighted.poses[int(np.argmax(s.weighted.weights.W))])
-    cand = np.stack([est, x0])
-    ll = np.asarray(loglik(cand), dtype=np.float64)
-    ll = np.where(np.isfinite(ll), ll, -np.inf)
-    k = int(np.argmax(ll))                          # never worse than the pose it started from
-    return cand[k], float(ll[k])
+    return refit_pose(x0, loglik, body, std, fit.layers, fit.rounds, fit.particles, rng, survival, shrink)
 
 
 def fit_body(observations, frames, poses, first_body, make_bind, fit, seed, survival: float = 0.5,

@@ -35,6 +35,10 @@ Automatic start (``init: search``, :func:`search_start`), on the first F = ``sea
    rows carry a smooth velocity for a learned prior; with ``search.two_way`` the (x, y) line goes
    through the mean of the forward and the backward estimates (each pass lags the walker, in
    opposite directions).
+7. with ``search.polish`` = R > 0, each start row is re-fitted on its frame by R annealed steps
+   (``search.layers`` layers, P particles, Baseline σ = POLISH_POSITION mm / POLISH_ANGLE rad;
+   never to a lower likelihood), the root's (x, y) step between the rows kept
+   (:func:`polish_start`).
 
 The body is the config's (``tracker.body_height`` for a take without ground truth); the search
 reports its start as a :class:`SearchResult` (heading, score, the opposite heading's score, what
@@ -416,6 +420,51 @@ def smooth_start(estimates: np.ndarray, n0: int = INIT_FRAMES, velocity=None, fo
     return out
 
 
+#: Baseline σ of the final polish of the start rows (``search.polish``): mm for the root translation,
+#: rad for every rotation
+POLISH_POSITION, POLISH_ANGLE = 30.0, 0.08
+
+
+def refit_pose(x0, loglik, body, std, layers: int, rounds: int, particles: int, rng, survival: float = 0.5,
+               shrink: float = 0.5):
+    """(pose, score): ``rounds`` annealed steps (``layers`` layers, Baseline σ ``std`` (40,)) from x0 on one
+    frame; the weighted mean of the last layer (its best particle if the mean is not valid), or x0
+    itself when that scores better (the result is never worse than x0)."""
+    from ..body.kinematics import validity
+    from .dynamics import BaselineDynamics
+    from .filters import AnnealedPF, Particles
+    from .weights import Weights
+    P = int(particles)
+    filt = AnnealedPF(BaselineDynamics(np.asarray(std, dtype=np.float64)), layers=layers, survival=survival,
+                      shrink=shrink)
+    parts = Particles({"poses": np.tile(x0, (P, 1))}, Weights.uniform(P))
+    for _ in range(int(rounds)):
+        parts, s = filt.step(parts, loglik, rng)
+    est = np.array(s.estimate)
+    if s.degenerate or not validity(est[None], body)[0]:
+        est = np.array(s.weighted.poses[int(np.argmax(s.weighted.weights.W))])
+    cand = np.stack([est, x0])
+    ll = np.asarray(loglik(cand), dtype=np.float64)
+    ll = np.where(np.isfinite(ll), ll, -np.inf)
+    k = int(np.argmax(ll))
+    return cand[k], float(ll[k])
+
+
+def polish_start(poses, observations, frames, bind, body, rounds: int, layers: int, particles: int, rng,
+                 survival: float = 0.5, shrink: float = 0.5) -> np.ndarray:
+    """Each start row re-fitted on its frame (:func:`refit_pose`, σ = POLISH_POSITION / POLISH_ANGLE), the
+    root's (x, y) step between the rows kept as it was (a learned prior reads its velocity from them)."""
+    from .settings import DiffusionSettings
+    std = DiffusionSettings(position=POLISH_POSITION, angle=POLISH_ANGLE).std()
+    x = np.array(poses, dtype=np.float64)
+    out = x.copy()
+    for r, t in enumerate(frames):
+        out[r], _ = refit_pose(x[r], bind(observations[int(t)]), body, std, layers, rounds, particles, rng,
+                               survival, shrink)
+    out[1:, :2] = out[0, :2] + (x[1:, :2] - x[0, :2])
+    return out
+
+
 def search_start(observations, body, bind, search, particles: int, rng, diffusion_std, survival: float = 0.5,
                  shrink: float = 0.5, start: int = 0, n_frames: int | None = None) -> SearchResult:
     """The automatic start (module docstring, steps 1–6) on frames start..start+F−1 of ``observations``.
@@ -439,8 +488,11 @@ def search_start(observations, body, bind, search, particles: int, rng, diffusio
                                   diffusion_std, search.layers, particles, rng, survival, shrink, forward=True)
     vel = res.travel if decisive_travel(res.travel, F, search.travel) else None
     two_way = fwd if getattr(search, "two_way", False) else None
-    return dataclasses.replace(res, poses=smooth_start(est, velocity=vel, forward=two_way), start=int(start),
-                               estimates=est)
+    poses = smooth_start(est, velocity=vel, forward=two_way)
+    if getattr(search, "polish", 0) > 0:
+        poses = polish_start(poses, observations, window[:poses.shape[0]], bind, body, search.polish,
+                             search.layers, particles, rng, survival, shrink)
+    return dataclasses.replace(res, poses=poses, start=int(start), estimates=est)
 
 
 def search_initial_pose(obs, body, loglik, search, particles: int, rng, survival: float = 0.5,

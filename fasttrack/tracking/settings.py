@@ -98,7 +98,8 @@ class SearchSettings:
     ``angle`` rad (yaw: at least half the heading spacing). The start faces along the travel
     when it is decisive (else the better fit), and its joint angles are refined by an annealed
     Baseline filter forward over the ``frames`` frames and back (fasttrack.tracking.initial);
-    ``two_way``: the start's root (x, y) from the mean of both passes (each lags the walker).
+    ``two_way``: the start's root (x, y) from the mean of both passes (each lags the walker);
+    ``polish``: each start row re-fitted on its frame by that many annealed steps.
     """
     headings: int = bounded(12, ge=1, le=64)
     layers: int = bounded(5, ge=1)
@@ -109,9 +110,10 @@ class SearchSettings:
     travel: float = bounded(100.0, ge=0, doc="mm over the frames that make the travel decide front/back (0: never)")
     joint_prior: float = bounded(0.0, ge=0, doc="rad, σ of the pull of every joint angle toward the rest pose (0: none)")
     two_way: bool = False
+    polish: int = bounded(0, ge=0, doc="annealed steps re-fitting each start row on its frame (0: none)")
 
     #: later additions, left out of artefact stamps at their defaults (fasttrack.experiment.artefacts)
-    STAMP_OMIT_AT_DEFAULT: ClassVar[tuple[str, ...]] = ("two_way",)
+    STAMP_OMIT_AT_DEFAULT: ClassVar[tuple[str, ...]] = ("two_way", "polish")
 
 
 @dataclass(frozen=True)
