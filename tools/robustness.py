@@ -27,6 +27,7 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from fasttrack.config import load_config  # noqa: E402
+from fasttrack.evaluation.metrics import lost_frame  # noqa: E402
 from fasttrack.experiment.sweep import run_sweep  # noqa: E402
 
 LOST_MM, LOST_FRAMES = 200.0, 10

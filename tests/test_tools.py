@@ -1,0 +1,66 @@
+"""The study scripts of tools/: every name they use resolves, and the robustness summary reads a run."""
+from __future__ import annotations
+
+import ast
+import builtins
+import importlib.util
+import json
+import sys
+from pathlib import Path
+
+import h5py
+import numpy as np
+import pytest
+
+TOOLS = sorted((Path(__file__).resolve().parents[1] / "tools").glob("*.py"))
+
+
+def _free_names(tree: ast.Module) -> set[str]:
+    """Names loaded somewhere in the module that no import, def, class, assignment or argument binds."""
+    bound = set(dir(builtins))
+    for node in ast.walk(tree):
+        if isinstance(node, (ast.Import, ast.ImportFrom)):
+            bound |= {(a.asname or a.name).split(".")[0] for a in node.names}
+        elif isinstance(node, (ast.FunctionDef, ast.AsyncFunctionDef, ast.ClassDef)):
+            bound.add(node.name)
+        elif isinstance(node, ast.arg):
+            bound.add(node.arg)
+        elif isinstance(node, ast.Name) and isinstance(node.ctx, (ast.Store, ast.Del)):
+            bound.add(node.id)
+        elif isinstance(node, ast.ExceptHandler) and node.name:
+            bound.add(node.name)
+        elif isinstance(node, ast.alias):
+            pass
+    used = {n.id for n in ast.walk(tree) if isinstance(n, ast.Name) and isinstance(n.ctx, ast.Load)}
+    return used - bound - {"__file__", "__name__", "__doc__"}
+
+
+@pytest.mark.parametrize("path", TOOLS, ids=[p.name for p in TOOLS])
+def test_every_name_a_tool_uses_is_bound(path):
+    assert _free_names(ast.parse(path.read_text(), str(path))) == set()
+
+
+def test_the_free_name_check_catches_a_missing_import():
+    assert _free_names(ast.parse("import numpy as np\ndef f(e):\n    return lost_frame(np.asarray(e))\n")) == \
+        {"lost_frame"}
+
+
+def test_robustness_summary_counts_errors_and_lost_runs(tmp_path):
+    spec = importlib.util.spec_from_file_location("robustness_tool", TOOLS[0].parent / "robustness.py")
+    tool = importlib.util.module_from_spec(spec)
+    sys.modules["robustness_tool"] = tool
+    spec.loader.exec_module(tool)
+    good = np.full(30, 20.0)
+    bad = np.concatenate([np.full(5, 20.0), np.full(25, 400.0)])       # above 200 mm from frame 5
+    with h5py.File(tmp_path / "results.h5", "w") as f:
+        for i, (m, e) in enumerate((("crbm", good), ("crbm", bad), ("baseline", good))):
+            g = f.create_group(f"job{i}")
+            g.attrs["method"] = m
+            g["errors"] = e
+    (tmp_path / "take").mkdir()
+    (tmp_path / "take" / "rig.json").write_text(json.dumps({"take": {"conditions": {"psnr": 36.0}}}))
+    out = tool.summarise(tmp_path)
+    assert out["methods"]["crbm"]["errors"] == [20.0, pytest.approx((5 * 20 + 25 * 400) / 30)]
+    assert out["methods"]["crbm"]["lost"][0] is None and out["methods"]["crbm"]["lost"][1] == 5
+    assert out["methods"]["baseline"]["lost"] == [None]
+    assert out["take"] == {"psnr": 36.0}
