@@ -161,9 +161,106 @@ def exp_neg_abs(a, lo, hi, e):
         ev[i] = EXP_TABLE[np.uint64(-n)] * p
 
 
+#: float32 values per group of :func:`exp32_groups` (one 64-byte vector)
+EXP32_LANES = 16
+#: EXP32_TABLE[m] = EXP32_OCTAVE[m mod 32] · 2^−⌊m/32⌋ exactly (powers of two scale float32 exactly in its
+#: normal range; checked for every entry when this module loads)
+EXP32_OCTAVE = EXP32_TABLE[:EXP_TABLE_N].copy()
+assert np.array_equal(
+    EXP32_OCTAVE[np.arange(EXP32_TABLE.size) % EXP_TABLE_N]
+    * np.ldexp(np.float32(1), -(np.arange(EXP32_TABLE.size) // EXP_TABLE_N)).astype(np.float32), EXP32_TABLE)
+
+
+def exp32_groups(a, e, lo, n16):
+    """e[lo + i] = exp(−|a[lo + i]|) for i < EXP32_LANES·n16, the formula of :func:`exp_neg_abs32` (a, e
+    float32). This Python body runs without JIT or AVX-512; compiled for an AVX-512 CPU, the overload
+    below takes 16 values at a time and reads the table as EXP32_OCTAVE[m mod 32] · 2^−⌊m/32⌋ from two
+    registers (``vpermi2ps``) instead of a gather: the same operations on the same values, the same bits."""
+    av = a[lo:lo + EXP32_LANES * n16]
+    ev = e[lo:lo + EXP32_LANES * n16]
+    for i in range(EXP32_LANES * n16):
+        x = -abs(av[i])
+        if x < EXP32_FLOOR:
+            x = EXP32_FLOOR
+        n = np.floor(x * EXP32_INV_STEP + EXP32_HALF)
+        r = (x - n * EXP32_STEP_HI) - n * EXP32_STEP_LO
+        p = EXP32_ONE + r * (EXP32_ONE + r * (EXP32_C2 + r * EXP32_C3))
+        ev[i] = EXP32_TABLE[np.uint32(-n)] * p
+
+
+@intrinsic
+def _exp32_lanes(typingctx, a, e, lo, n16):
+    """:func:`exp32_groups` in LLVM IR on <16 x float> (see there); a, e 1-D C float32 arrays."""
+    ok = (isinstance(a, types.Array) and isinstance(e, types.Array) and a.ndim == e.ndim == 1
+          and a.layout == e.layout == "C" and a.dtype == e.dtype == types.float32
+          and isinstance(lo, types.Integer) and isinstance(n16, types.Integer))
+    if not ok:
+        return None
+    sig = types.void(a, e, lo, n16)
+
+    def codegen(context, builder, sig, args):
+        f32, i32, i64 = ir.FloatType(), ir.IntType(32), ir.IntType(64)
+        L = EXP32_LANES
+        vf = ir.VectorType(f32, L)
+        vi = ir.VectorType(i32, L)
+        start = context.cast(builder, args[2], sig.args[2], types.int64)
+        count = context.cast(builder, args[3], sig.args[3], types.int64)
+        pa = builder.gep(context.make_array(sig.args[0])(context, builder, args[0]).data, [start])
+        pe = builder.gep(context.make_array(sig.args[1])(context, builder, args[1]).data, [start])
+        mod = builder.module
+        fabs = cgutils.get_or_insert_function(mod, ir.FunctionType(vf, [vf]), f"llvm.fabs.v{L}f32")
+        floor = cgutils.get_or_insert_function(mod, ir.FunctionType(vf, [vf]), f"llvm.floor.v{L}f32")
+        perm = cgutils.get_or_insert_function(mod, ir.FunctionType(vf, [vf, vi, vf]), "llvm.x86.avx512.vpermi2var.ps.512")
+
+        def splat(v):
+            return ir.Constant(vf, [float(v)] * L)
+        lo_tab = ir.Constant(vf, [float(v) for v in EXP32_OCTAVE[:L]])
+        hi_tab = ir.Constant(vf, [float(v) for v in EXP32_OCTAVE[L:2 * L]])
+        floor_c, inv, half = splat(EXP32_FLOOR), splat(EXP32_INV_STEP), splat(EXP32_HALF)
+        step_hi, step_lo, one = splat(EXP32_STEP_HI), splat(EXP32_STEP_LO), splat(EXP32_ONE)
+        c2, c3 = splat(EXP32_C2), splat(EXP32_C3)
+
+        def body(t, accs):
+            off = builder.mul(t, ir.Constant(i64, L))
+            av = builder.load(builder.bitcast(builder.gep(pa, [off]), vf.as_pointer()), align=4)
+            x = builder.fneg(builder.call(fabs, [av]))
+            x = builder.select(builder.fcmp_ordered("<", x, floor_c), floor_c, x)
+            n = builder.call(floor, [builder.fadd(builder.fmul(x, inv), half)])
+            r = builder.fsub(builder.fsub(x, builder.fmul(n, step_hi)), builder.fmul(n, step_lo))
+            p = builder.fadd(one, builder.fmul(r, builder.fadd(one, builder.fmul(r, builder.fadd(c2, builder.fmul(r, c3))))))
+            m = builder.fptosi(builder.fneg(n), vi)                      # 0 .. 786 (−n of a clamped x)
+            octave = builder.lshr(m, ir.Constant(vi, [5] * L))
+            idx = builder.and_(m, ir.Constant(vi, [EXP_TABLE_N - 1] * L))
+            tab = builder.call(perm, [lo_tab, idx, hi_tab])
+            scale = builder.bitcast(builder.shl(builder.sub(ir.Constant(vi, [127] * L), octave),
+                                                ir.Constant(vi, [23] * L)), vf)
+            ev = builder.fmul(builder.fmul(tab, scale), p)
+            builder.store(ev, builder.bitcast(builder.gep(pe, [off]), vf.as_pointer()), align=4)
+            return []
+        _lane_loop(builder, count, [], body)
+        return context.get_dummy_value()
+    return sig, codegen
+
+
+@overload(exp32_groups, jit_options={"cache": True})
+def _exp32_groups_jit(a, e, lo, n16):
+    ok = (isinstance(a, types.Array) and isinstance(e, types.Array) and a.ndim == e.ndim == 1
+          and a.layout == e.layout == "C" and a.dtype == e.dtype == types.float32)
+    if not ok or not _vector_path("exp32"):
+        return exp32_groups                                 # the plain loop, compiled
+
+    def impl(a, e, lo, n16):
+        _exp32_lanes(a, e, lo, n16)
+    return impl
+
+
 @njit
 def exp_neg_abs32(a, lo, hi, e):
-    """float32 twin of :func:`exp_neg_abs` (relative error ≤ 2 float32 ulp, clamped at EXP32_FLOOR)."""
+    """float32 twin of :func:`exp_neg_abs` (relative error ≤ 2 float32 ulp, clamped at EXP32_FLOOR): the
+    whole groups of EXP32_LANES by :func:`exp32_groups`, the rest here (the same formula)."""
+    n16 = (hi - lo) // EXP32_LANES
+    exp32_groups(a, e, lo, n16)
+    lo = lo + EXP32_LANES * n16
     av = a[lo:hi]
     ev = e[lo:hi]
     for i in range(hi - lo):
@@ -441,6 +538,16 @@ def compress_flags(idx, n16):
     return n
 
 
+#: the AVX-512 paths of the compiled kernels (None: taken where the host CPU has AVX-512; False: the
+#: plain loops, compiled). Read when a kernel is first compiled; either way the results are the same bits.
+VECTOR_PATHS = {"compress": None, "exp32": None}
+
+
+def _vector_path(name: str) -> bool:
+    v = VECTOR_PATHS[name]
+    return _host_has_avx512() if v is None else bool(v)
+
+
 def _host_has_avx512() -> bool:
     try:
         import llvmlite.binding as llvm
@@ -493,7 +600,7 @@ def _compress_groups(typingctx, idx, n16):
 @overload(compress_flags, jit_options={"cache": True})
 def _compress_flags_jit(idx, n16):
     if not (isinstance(idx, types.Array) and idx.ndim == 1 and idx.layout == "C" and idx.dtype == types.int32) \
-            or not _host_has_avx512():
+            or not _vector_path("compress"):
         return compress_flags                           # the plain loop, compiled
 
     def impl(idx, n16):
