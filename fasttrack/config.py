@@ -21,55 +21,37 @@ import yaml
 
 from .models.settings import ModelSettings
 from .motion.settings import DataSettings
-# bounded, from_dict and to_dict are also read from here by fasttrack.body.settings and fasttrack.bench.track
-# (until they import them from fasttrack.schema, as the other settings modules do)
+# from_dict and to_dict are also read from here by the commands and fasttrack.bench.track
 from .schema import bounded, from_dict, merge, read_yaml, to_dict  # noqa: F401
 from .studio.settings import StudioSettings
+from .tracking.methods import DEFAULT_METHODS, MethodSpec
+from .tracking.settings import EvaluationSettings, TrackerSettings
 from .vision.settings import LikelihoodSettings, ObserveSettings
 
-_CONFIG = None
+
+@dataclass(frozen=True)
+class Config:
+    """A config file: its name, output folder, seed and threads, one section per stage, the methods."""
+    name: str = "run"
+    output: Optional[Path] = None
+    seed: int = bounded(0, ge=0)
+    threads: int = bounded(0, ge=0)
+    data: DataSettings = field(default_factory=DataSettings)
+    model: ModelSettings = field(default_factory=ModelSettings)
+    studio: StudioSettings = field(default_factory=StudioSettings)
+    observe: ObserveSettings = field(default_factory=ObserveSettings)
+    likelihood: LikelihoodSettings = field(default_factory=LikelihoodSettings)
+    tracker: TrackerSettings = field(default_factory=TrackerSettings)
+    evaluation: EvaluationSettings = field(default_factory=EvaluationSettings)
+    methods: tuple[MethodSpec, ...] = DEFAULT_METHODS
+
+    def __post_init__(self):
+        object.__setattr__(self, "methods", tuple(resolve_method(self, m) for m in self.methods))
 
 
 def config_class() -> type:
-    """The class :data:`Config` (declared here; made on first use, see below), a frozen dataclass."""
-    global _CONFIG
-    if _CONFIG is not None:
-        return _CONFIG
-    # cycle: fasttrack.body.settings (under tracking.settings) still imports `bounded` from this module,
-    # so the two tracking sections are imported, and Config made, on first use; once it imports
-    # fasttrack.schema instead, these imports and the class below move to the top level
-    from .tracking.methods import DEFAULT_METHODS, MethodSpec
-    from .tracking.settings import EvaluationSettings, TrackerSettings
-
-    @dataclass(frozen=True)
-    class Config:
-        """A config file: its name, output folder, seed and threads, one section per stage, the methods."""
-        name: str = "run"
-        output: Optional[Path] = None
-        seed: int = bounded(0, ge=0)
-        threads: int = bounded(0, ge=0)
-        data: DataSettings = field(default_factory=DataSettings)
-        model: ModelSettings = field(default_factory=ModelSettings)
-        studio: StudioSettings = field(default_factory=StudioSettings)
-        observe: ObserveSettings = field(default_factory=ObserveSettings)
-        likelihood: LikelihoodSettings = field(default_factory=LikelihoodSettings)
-        tracker: TrackerSettings = field(default_factory=TrackerSettings)
-        evaluation: EvaluationSettings = field(default_factory=EvaluationSettings)
-        methods: tuple[MethodSpec, ...] = DEFAULT_METHODS
-
-        def __post_init__(self):
-            object.__setattr__(self, "methods", tuple(resolve_method(self, m) for m in self.methods))
-
-    Config.__module__, Config.__qualname__ = __name__, "Config"
-    _CONFIG = Config
+    """:class:`Config` (for callers that build a config from a mapping with ``from_dict``)."""
     return Config
-
-
-def __getattr__(name):
-    """``fasttrack.config.Config`` (and pickle's look-up of it) is :func:`config_class`."""
-    if name == "Config":
-        return config_class()
-    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
 
 
 #: the method overrides of the tracker's settings: MethodSpec field → TrackerSettings field

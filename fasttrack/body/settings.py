@@ -23,7 +23,7 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 from typing import ClassVar, Literal, Optional, Union
 
-from ..config import bounded
+from ..schema import bounded
 from .model import LENGTH_TABLE, BodyShape, body_from_lengths
 
 #: the body-size parameters the fit can estimate (fasttrack.tracking.body_fit)
