@@ -100,7 +100,7 @@ def test_bench_options_parse():
 
 
 def test_stage_clock_counts_nested_calls_once():
-    from fasttrack.bench.track import _StageClock
+    from fasttrack.bench.profile import _StageClock
     clock = _StageClock()
     inner = clock.wrap("resampling", lambda: sum(range(1000)))
     outer = clock.wrap("resampling", lambda: inner() + inner())
@@ -116,12 +116,13 @@ def test_stage_clock_counts_nested_calls_once():
 
 def test_profile_prints_every_stage(capsys):
     from fasttrack.bench import track as bt
+    from fasttrack.bench.profile import PROFILE_STAGES
     args = types.SimpleNamespace(quick=True, repeats=3, profile=True)
     old = numba.get_num_threads()
     bt.run(args)
     out = capsys.readouterr().out
     assert numba.get_num_threads() == old
-    for stage in bt.PROFILE_STAGES:
+    for stage in PROFILE_STAGES:
         assert out.count(f"  {stage} ") >= 2, stage
     assert "CRBM (SIR), 1/2 res" in out and "APF-5 1/4 res" in out and "frames/s" in out
 
