@@ -54,3 +54,7 @@ methods:
   # about lr/10 with the paper's rate: 10x the paper's rates (lr 1e-2, lr_A 1e-4), 500 epochs, tracked at the
   # learning temperature tau = 100 (at tau = 1 its predictive spread collapses; docs/RESULTS.md section 5)
   - {name: imcrbm10u, dynamics: model, model: {components: 10, epochs: 500, lr: 1.0e-2, lr_A: 1.0e-4}, tau: 100.0}
+  # the imCRBM study (docs/RESULTS.md section 8): Taylor's recipe on the 3-view walk, at 500 and 5000 epochs
+  - {name: u10_taylor, dynamics: model, model: {components: 10, recipe: taylor, epochs: 500}, gibbs_steps: 30}
+  - {name: u10_taylor_t100, dynamics: model, model: {components: 10, recipe: taylor, epochs: 500}, gibbs_steps: 30, tau: 100.0}
+  - {name: u10_taylor5000_t100, dynamics: model, model: {components: 10, recipe: taylor, epochs: 5000}, gibbs_steps: 30, tau: 100.0}
