@@ -366,7 +366,7 @@ def validate_config(cfg, config_path=None) -> list[str]:
     check_resources(cfg, config_path)
     # cycle: artefacts imports checks (and the tracker's stack loads only for this check)
     from .experiment.plan import methods_of
-    from .tracking.initial import read_pose_file
+    from .tracking.pose_files import read_pose_file
     for m in methods_of(cfg):
         if m.dynamics == "model":
             if m.model_file is not None:

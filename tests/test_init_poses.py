@@ -7,8 +7,8 @@ from fasttrack.body.kinematics import pose_markers
 from fasttrack.body.model import DOF_INDEX, ROOT_YAW, body_from_lengths, rest_pose
 from fasttrack.config import load_config
 from fasttrack.errors import InputError
-from fasttrack.tracking.initial import (INIT_FRAMES, check_initial_poses, foreground_point, heading_poses,
-                                        initial_poses_from_file, read_pose_file, search_initial_pose)
+from fasttrack.tracking.initial import foreground_point, heading_poses, search_initial_pose
+from fasttrack.tracking.pose_files import INIT_FRAMES, check_initial_poses, initial_poses_from_file, read_pose_file
 from fasttrack.tracking.scoring import PoseLikelihood
 from fasttrack.tracking.settings import SearchSettings, TrackerSettings
 from fasttrack.vision.camera import Camera, look_at, pixel_rays

@@ -24,7 +24,7 @@ from fasttrack.schema import to_dict
 from fasttrack.errors import InputError
 from fasttrack.motion.asf_amc import read_amc, read_asf
 from fasttrack.motion.bvh import read_bvh
-from fasttrack.tracking.initial import read_pose_file
+from fasttrack.tracking.pose_files import read_pose_file
 from fasttrack.vision.calibration import read_cal, write_cal
 from fasttrack.vision.camera import look_at
 

@@ -48,7 +48,7 @@ from ..models.io import load_model
 from ..models.settings import ModelSettings
 from ..schema import settings_fields, to_dict
 from ..studio.take import load_take_folder, render_take
-from ..tracking.initial import initial_poses_from_file, read_pose_file
+from ..tracking.pose_files import initial_poses_from_file, read_pose_file
 from ..tracking.methods import MethodSpec
 from ..vision.observe import write_observations
 from .digests import Digests, files_in, take_files

@@ -31,10 +31,10 @@ from ..io import atomic_path
 from ..models.io import load_model
 from ..tracking.dynamics import BaselineDynamics
 from ..tracking.filters import make_filter, run_filter, weighted_counts
-from ..tracking.initial import (INIT_FRAMES, decisive_travel, initial_poses_from_file, search_frame, search_start,
-                                travel_velocity)
+from ..tracking.initial import decisive_travel, search_frame, search_start, travel_velocity
 from ..tracking.lost import LostMonitor, frame_ranges, monitor_settings, ranges_text, run_with_recovery
 from ..tracking.methods import MethodSpec
+from ..tracking.pose_files import INIT_FRAMES, initial_poses_from_file
 from ..tracking.prior_dynamics import PriorDynamics
 from ..tracking.root_height import RootHeightShift, root_offset, training_standing_height
 from ..tracking.scoring import PoseLikelihood, pose_likelihood
