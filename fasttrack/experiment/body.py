@@ -14,9 +14,13 @@ from pathlib import Path
 
 import numpy as np
 
-from ..errors import InputError
+from ..body.model import body_lengths, stature
 from ..body.settings import BodySettings, body_choice, body_settings, estimates_body
+from ..errors import InputError
 from ..io import atomic_path
+from ..tracking.body_fit import estimate_body, fit_shape_body, start_body
+from ..tracking.scoring import PoseLikelihood
+from ..vision.observe import StoredObservations
 from .artefacts import log, observations_path, stamp, stamped_dict
 from .digests import Digests
 
@@ -64,7 +68,6 @@ def _fixed(cfg) -> tuple[dict, dict]:
 
 
 def _record(fit_theta: dict, body, score: float, first: float, frames) -> dict:
-    from ..body.model import body_lengths, stature
     rec = {"estimated": True, "stature": float(stature(body)), "score": float(score), "first_score": float(first),
            "frames": [int(t) for t in frames]}
     rec.update({f"param_{k}": float(v) for k, v in fit_theta.items()})
@@ -74,7 +77,6 @@ def _record(fit_theta: dict, body, score: float, first: float, frames) -> dict:
 
 def cached_fit(cfg, take):
     """(body, record) of the kept estimate, or None when there is none for the current key."""
-    from ..tracking.body_fit import fit_shape_body
     path = fit_path(cfg, take)
     try:
         data = json.loads(path.read_text())
@@ -91,10 +93,7 @@ def estimated_body(cfg, take, progress=log):
     hit = cached_fit(cfg, take)
     if hit is not None:
         return hit
-    from ..tracking.body_fit import estimate_body, start_body
-    from ..tracking.scoring import PoseLikelihood
-    from ..vision.observe import StoredObservations
-    from .runner import SEARCH_STREAM
+    from .runner import SEARCH_STREAM  # cycle: the runner imports this module
     fixed, lengths = _fixed(cfg)
     t = cfg.tracker
     fit = body_settings(t).fit
@@ -128,7 +127,7 @@ def estimated_body(cfg, take, progress=log):
 def ensure_body(cfg, progress=log) -> None:
     """Fit and keep the estimated body once, before the jobs (fasttrack.experiment.artefacts.prepare), so
     that the workers of a sweep read it instead of each fitting it; nothing where it is not estimated."""
-    from .takes import load_take, take_dir
+    from .takes import load_take, take_dir  # cycle: takes reads the reported body from here
     take = load_take(take_dir(cfg))
     if body_choice(cfg.tracker, take.body)[1]:
         estimated_body(cfg, take, progress)
@@ -151,7 +150,6 @@ def reported_body(cfg, take):
     hit = cached_fit(cfg, take)
     if hit is not None:
         return hit[0]
-    from ..tracking.body_fit import start_body
     fixed, lengths = _fixed(cfg)
     return start_body(fixed, lengths)
 

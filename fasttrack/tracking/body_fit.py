@@ -35,6 +35,8 @@ import numpy as np
 
 from ..body.model import FRAME_INDEX, proportioned_body, standing_height, stature as body_stature
 from ..body.settings import FIT_PARAMETERS
+from .initial import refit_pose, search_start
+from .settings import DiffusionSettings
 
 #: shoulder and hip placement of the fit's bodies, as fractions of H: the clavicle drop (negative:
 #: the shoulder joints above the neck base) and the hip joints' forward offset from the pelvis origin
@@ -92,8 +94,6 @@ def fit_frames(window, k: int) -> list[int]:
 
 def _refit(x0, loglik, fit, rng, survival: float, shrink: float, body):
     """(pose, score): ``fit.rounds`` annealed steps from x0 on one frame (step 2; never worse than x0)."""
-    from .initial import refit_pose
-    from .settings import DiffusionSettings
     std = DiffusionSettings(position=FIT_POSITION, angle=FIT_ANGLE).std()
     return refit_pose(x0, loglik, body, std, fit.layers, fit.rounds, fit.particles, rng, survival, shrink)
 
@@ -165,7 +165,6 @@ def estimate_body(observations, start_body, make_bind, search, fit, particles: i
                   progress=None) -> BodyFit:
     """The automatic start with ``start_body`` (fasttrack.tracking.initial.search_start), then :func:`fit_body`
     on ``fit.frames`` frames of its window; ``seed`` (a list of ints) seeds the search and the fit."""
-    from .initial import search_start
     seed = [int(s) for s in np.atleast_1d(seed)]
     rng = np.random.default_rng(seed)
     res = search_start(observations, start_body, make_bind(start_body), search, particles, rng, diffusion_std,
