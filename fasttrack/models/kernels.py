@@ -171,6 +171,18 @@ assert np.array_equal(
     * np.ldexp(np.float32(1), -(np.arange(EXP32_TABLE.size) // EXP_TABLE_N)).astype(np.float32), EXP32_TABLE)
 
 
+@njit(inline="always")
+def exp32_neg_abs_one(a):
+    """exp(−|a|) in float32 by the formula of :func:`exp_neg_abs32` (clamped at EXP32_FLOOR): one value."""
+    x = -abs(a)
+    if x < EXP32_FLOOR:
+        x = EXP32_FLOOR
+    n = np.floor(x * EXP32_INV_STEP + EXP32_HALF)
+    r = (x - n * EXP32_STEP_HI) - n * EXP32_STEP_LO
+    p = EXP32_ONE + r * (EXP32_ONE + r * (EXP32_C2 + r * EXP32_C3))
+    return EXP32_TABLE[np.uint32(-n)] * p
+
+
 def exp32_groups(a, e, lo, n16):
     """e[lo + i] = exp(−|a[lo + i]|) for i < EXP32_LANES·n16, the formula of :func:`exp_neg_abs32` (a, e
     float32). This Python body runs without JIT or AVX-512; compiled for an AVX-512 CPU, the overload
@@ -179,13 +191,7 @@ def exp32_groups(a, e, lo, n16):
     av = a[lo:lo + EXP32_LANES * n16]
     ev = e[lo:lo + EXP32_LANES * n16]
     for i in range(EXP32_LANES * n16):
-        x = -abs(av[i])
-        if x < EXP32_FLOOR:
-            x = EXP32_FLOOR
-        n = np.floor(x * EXP32_INV_STEP + EXP32_HALF)
-        r = (x - n * EXP32_STEP_HI) - n * EXP32_STEP_LO
-        p = EXP32_ONE + r * (EXP32_ONE + r * (EXP32_C2 + r * EXP32_C3))
-        ev[i] = EXP32_TABLE[np.uint32(-n)] * p
+        ev[i] = exp32_neg_abs_one(av[i])
 
 
 @intrinsic
@@ -264,13 +270,7 @@ def exp_neg_abs32(a, lo, hi, e):
     av = a[lo:hi]
     ev = e[lo:hi]
     for i in range(hi - lo):
-        x = -abs(av[i])
-        if x < EXP32_FLOOR:
-            x = EXP32_FLOOR
-        n = np.floor(x * EXP32_INV_STEP + EXP32_HALF)
-        r = (x - n * EXP32_STEP_HI) - n * EXP32_STEP_LO
-        p = EXP32_ONE + r * (EXP32_ONE + r * (EXP32_C2 + r * EXP32_C3))
-        ev[i] = EXP32_TABLE[np.uint32(-n)] * p
+        ev[i] = exp32_neg_abs_one(av[i])
 
 
 @njit
