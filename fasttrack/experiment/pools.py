@@ -74,7 +74,7 @@ def pinned_loky_backend():
             n_jobs = sigint_ignored(super().configure)(*args, **kwargs)  # the executor may spawn here
             executor = getattr(self, "_workers", None)
             spawn = getattr(executor, "_adjust_process_count", None)
-            if spawn is not None and not getattr(spawn, "sigint_blocked", False):
+            if spawn is not None and not getattr(spawn, "ignores_sigint", False):
                 executor._adjust_process_count = sigint_ignored(spawn)
             self.executor = executor
             return n_jobs
@@ -99,7 +99,7 @@ def sigint_ignored(spawn: Callable) -> Callable:
     thread only; a worker the pool respawns from another thread starts unprotected. A Ctrl-C in
     the milliseconds of a spawn is dropped; the next one stops the sweep.
     """
-    def blocked(*args, **kwargs):
+    def ignoring(*args, **kwargs):
         if threading.current_thread() is not threading.main_thread():
             return spawn(*args, **kwargs)
         old = signal.signal(signal.SIGINT, signal.SIG_IGN)
@@ -108,8 +108,8 @@ def sigint_ignored(spawn: Callable) -> Callable:
         finally:
             signal.signal(signal.SIGINT, old)
 
-    blocked.sigint_blocked = True
-    return blocked
+    ignoring.ignores_sigint = True
+    return ignoring
 
 
 def default_workers(threads_per_worker: int = 1) -> int:
