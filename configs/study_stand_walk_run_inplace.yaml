@@ -1,0 +1,75 @@
+# imCRBM study on a take that starts from standing, with real in-place motion in the training data
+# (docs/RESULTS.md, the imCRBM study, section 8d): configs/study_stand_walk_run.yaml with the stand
+# label widened to "root in place": besides the three held poses (synthetic), the in-place boxing
+# take 02_05 (real, subject 02) and the whole mocap6 take 13_30 (real exercises and the transitions
+# between them, subject 13; 35.asf stands in for its missing ASF). The test take is unchanged.
+# Regenerate: fasttrack sweep configs/study_stand_walk_run_inplace.yaml --workers 2
+name: study_stand_walk_run_inplace
+output: ../runs/study_stand_walk_run_inplace
+seed: 0
+
+data:
+  fps: 60
+  blend: 8
+  train:
+    - {file: ../data/mocap/cmu/bvh/07_01.bvh, label: walk}
+    - {file: ../data/mocap/cmu/bvh/07_02.bvh, label: walk}
+    - {file: ../data/mocap/cmu/bvh/07_03.bvh, label: walk}
+    - {file: ../data/mocap/cmu/bvh/07_06.bvh, label: walk}
+    - {file: ../data/mocap/cmu/bvh/07_07.bvh, label: walk}
+    - {file: ../data/mocap/cmu/bvh/07_08.bvh, label: walk}
+    - {file: ../data/mocap/cmu/bvh/07_09.bvh, label: walk}
+    - {file: ../data/mocap/cmu/bvh/07_10.bvh, label: walk}
+    - {file: ../data/mocap/cmu/bvh/07_11.bvh, label: walk}
+    - {file: ../data/mocap/cmu/bvh/09_01.bvh, label: jog}
+    - {file: ../data/mocap/cmu/bvh/09_02.bvh, label: jog}
+    - {file: ../data/mocap/cmu/bvh/09_03.bvh, label: jog}
+    - {file: ../data/mocap/cmu/bvh/09_04.bvh, label: jog}
+    - {file: ../data/mocap/cmu/bvh/09_05.bvh, label: jog}
+    - {file: ../data/mocap/cmu/bvh/09_06.bvh, label: jog}
+    - {file: ../data/mocap/cmu/bvh/09_07.bvh, label: jog}
+    - {file: ../data/mocap/cmu/bvh/09_08.bvh, label: jog}
+    - {file: ../data/mocap/cmu/bvh/09_09.bvh, label: jog}
+    - {file: ../data/mocap/cmu/bvh/09_10.bvh, label: jog}
+    - {file: ../data/mocap/cmu/bvh/09_11.bvh, label: jog}
+    - {file: ../data/mocap/cmu/bvh/02_02.bvh, label: walk}
+    - {file: ../data/mocap/cmu/bvh/07_01.bvh, label: stand, start: 0, stop: 60, hold: 3.0, seed: 1, name: 07_01_stand}
+    - {file: ../data/mocap/cmu/bvh/07_06.bvh, label: stand, start: 0, stop: 60, hold: 3.0, seed: 2, name: 07_06_stand}
+    - {file: ../data/mocap/cmu/bvh/02_02.bvh, label: stand, start: 0, stop: 60, hold: 3.0, seed: 3, name: 02_02_stand}
+    # real in-place motion (root speed 0.05-0.14 m/s): boxing, and the mocap6 exercises
+    - {file: ../data/mocap/cmu/bvh/02_05.bvh, label: stand}
+    - {file: ../data/mocap/cmu/mocap6/13_30.amc, skeleton: ../data/mocap/cmu/amc/35/35.asf, label: stand}
+  test:
+    - {file: ../data/mocap/cmu/bvh/02_01.bvh, label: walk}
+  join:
+    - name: stand_walk_jog_02
+      method: phase
+      blend_seconds: 1.0
+      parts:
+        - {file: ../data/mocap/cmu/bvh/02_01.bvh, label: stand, start: 0, stop: 25, hold: 2.5, seed: 0}
+        - {file: ../data/mocap/cmu/bvh/02_01.bvh, label: walk}
+        - {file: ../data/mocap/cmu/bvh/02_03.bvh, label: jog}
+
+model:
+  precision: float32     # the default (older tables used float64)
+  hidden: 100
+  order: 1
+  epochs: 500
+
+studio:
+  rig: quad
+  fps: 60
+  seed: 7
+
+tracker:
+  particles: 1000
+
+evaluation:
+  runs: 3
+
+methods:
+  - {name: baseline, dynamics: baseline}
+  - {name: crbm, dynamics: model}
+  - {name: l3, dynamics: model, model: {components: 3, labelled: true}}
+  - {name: l3_tau100, dynamics: model, model: {components: 3, labelled: true}, tau: 100.0}
+  - {name: l3_fallback, dynamics: model, model: {components: 3, labelled: true}, fallback: 0.1}
