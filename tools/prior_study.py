@@ -1,6 +1,6 @@
 """The imCRBM study's per-row figures from a finished experiment (docs/RESULTS.md, the imCRBM study).
 
-Usage: python tools/prior_study.py CONFIG [--methods a,b,...] [--samples 50] [--every 2] [--out FILE.md]
+Usage: python tools/prior_study.py CONFIG [--methods a,b,...] [--samples 50] [--every 2] [--per-segment] [--out FILE.md]
 
 For every method of CONFIG whose jobs are in its run folder (``fasttrack sweep CONFIG`` first) it prints
 one Markdown row:
@@ -19,7 +19,10 @@ one Markdown row:
   take, ``--samples`` draws x_{t+1} ~ p(x | true x_t, …, x_{t−N+1}) with the method's own G, τ and
   prediction options (exactly the tracker's prior, without the Baseline fallback), decoded to the
   pose and scored by the 15-marker error against the truth at t+1; printed as the mean error and
-  the predictive spread (mean distance of a sample's markers from the samples' mean), mm.
+  the predictive spread (mean distance of a sample's markers from the samples' mean), mm;
+* with ``--per-segment``, the same one-step figures over each activity segment, beside the error of
+  *holding* the last true pose (x_{t+1} := x_t, the zero-motion prediction), mm: where the hold is
+  far below the prior's error (a person standing still), the prior predicts motion that is not there.
 
 Writes nothing unless ``--out`` is given (then the table, atomically).
 """
@@ -57,11 +60,13 @@ def read_results(path: Path) -> dict:
     return frames, out
 
 
-def one_step(dyn, poses, body, samples: int, every: int, seed: int = 0):
-    """(mean 15-marker error, spread) mm of one-step samples from the true history (module docstring)."""
+def one_step(dyn, poses, body, samples: int, every: int, seed: int = 0, span=None):
+    """(mean 15-marker error, spread) mm of one-step samples from the true history (module docstring),
+    over the frames t of ``span`` = (first, end) (default: the whole take) with t+1 in the take."""
     model = dyn.model
     N = int(model.order)
-    rows = np.arange(N, len(poses) - 1, every)
+    a, b = span if span is not None else (0, len(poses))
+    rows = np.arange(max(a, N), min(b, len(poses) - 1), every)
     if rows.size == 0:
         return float("nan"), float("nan")
     past = np.stack([poses[rows - k - 1] for k in range(N)], axis=1)          # (R, N, 40), newest first
@@ -74,6 +79,15 @@ def one_step(dyn, poses, body, samples: int, every: int, seed: int = 0):
     err = np.linalg.norm(mk - truth[:, None], axis=-1).mean()
     spread = np.linalg.norm(mk - mk.mean(axis=1, keepdims=True), axis=-1).mean()
     return float(err), float(spread)
+
+
+def hold_error(poses, body, every: int, span) -> float:
+    """Mean 15-marker error (mm) of predicting x_{t+1} := x_t over the frames t of ``span``."""
+    rows = np.arange(max(span[0], 1), min(span[1], len(poses) - 1), every)
+    if rows.size == 0:
+        return float("nan")
+    d = pose_markers(poses[rows + 1], body) - pose_markers(poses[rows], body)
+    return float(np.linalg.norm(d, axis=-1).mean())
 
 
 def free_energy_margins(dyn, poses, labels, segments):
@@ -120,6 +134,8 @@ def main(argv=None) -> int:
     ap.add_argument("--methods", default="", help="comma-separated names (default: every method with results)")
     ap.add_argument("--samples", type=int, default=50)
     ap.add_argument("--every", type=int, default=2)
+    ap.add_argument("--per-segment", action="store_true",
+                    help="also the one-step error per segment, beside holding the last pose")
     ap.add_argument("--out", default=None)
     a = ap.parse_args(argv)
     try:
@@ -157,6 +173,13 @@ def main(argv=None) -> int:
                     margin = free_energy_margins(dyn, poses, list(dyn.model.labels), segs)
                 e1, sp = one_step(dyn, poses, body, a.samples, a.every)
                 step = f"{e1:.1f} / {sp:.1f}"
+                if a.per_segment:
+                    per = []
+                    for l, s0, e0 in take.segments:                  # take frames, as poses
+                        s0, e0 = int(s0), int(e0)
+                        es, ss = one_step(dyn, poses, body, a.samples, a.every, span=(s0, e0))
+                        per.append(f"{l} {es:.1f} / {ss:.1f} (hold {hold_error(poses, body, a.every, (s0, e0)):.1f})")
+                    step += "; " + ", ".join(per)
             lost_s = f"{nl}/{len(runs)}" + (f" ({min(x for x in lost if x is not None)})" if nl else "")
             lines.append(f"| {method.name} | " + " | ".join(parts) + f" | {lost_s} | {ess:.1f} | {switch} | {margin} | {step} |")
             print(lines[-1], flush=True)
