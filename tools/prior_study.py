@@ -181,7 +181,8 @@ def main(argv=None) -> int:
                         per.append(f"{l} {es:.1f} / {ss:.1f} (hold {hold_error(poses, body, a.every, (s0, e0)):.1f})")
                     step += "; " + ", ".join(per)
             lost_s = f"{nl}/{len(runs)}" + (f" ({min(x for x in lost if x is not None)})" if nl else "")
-            lines.append(f"| {method.name} | " + " | ".join(parts) + f" | {lost_s} | {ess:.1f} | {switch} | {margin} | {step} |")
+            name = method.name + (f" (τ {dyn.tau:.1f})" if method.tau_share is not None else "")
+            lines.append(f"| {name} | " + " | ".join(parts) + f" | {lost_s} | {ess:.1f} | {switch} | {margin} | {step} |")
             print(lines[-1], flush=True)
         text = "\n".join(lines) + "\n"
         if a.out:

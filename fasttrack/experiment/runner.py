@@ -71,9 +71,31 @@ def make_dynamics(cfg, method: MethodSpec, models: tuple):
         low.settings = dataclasses.replace(low.settings, **how)
     t = tracker_settings(cfg, method)          # tracker: with the method's gibbs_steps, tau, fallback
     G, tau, share = t.gibbs_steps, t.tau, t.prior_fallback
+    if method.tau_share is not None:
+        tau = training_temperature(cfg, method, model)
     return PriorDynamics(model, cfg.tracker.prior_diffusion.std(), G, tau, low,
                          fallback_share=share, fallback_std=cfg.tracker.diffusion.std(),
                          tempered_share=method.tempered, tempered_tau=method.tempered_tau)
+
+
+def training_temperature(cfg, method: MethodSpec, model) -> float:
+    """The method's τ chosen on the training data (``tau_share``, a departure): the training takes of
+    ``data.train`` encoded with the prior's own normaliser, the free-energy gap between the two best
+    components at each window's chain start, then :func:`fasttrack.models.energy.share_temperature`."""
+    # start-up: the mocap stack loads only here
+    from ..models.energy import component_gaps, share_temperature
+    from ..motion.datasets import train_sequences
+    from ..motion.representation import to_invariant
+    from ..motion.windows import windows
+    if model.components < 2:
+        raise InputError(f"{cfg.name}: method {method.name}: tau_share chooses a mixture's temperature; its prior "
+                         f"is a single CRBM (model.components: 1); remove tau_share or give components >= 2")
+    if not cfg.data.train:
+        raise InputError(f"{cfg.name}: method {method.name}: tau_share reads the training takes from data.train "
+                         f"(the method reads a model_file); list them in data.train or give tau instead")
+    seqs = [s for s in train_sequences(cfg.data) if len(s.poses) > model.order + 1]
+    _, H, _, _ = windows([model.normalizer.encode(to_invariant(s.poses)) for s in seqs], model.order)
+    return share_temperature(component_gaps(model.params, H), float(method.tau_share))
 
 
 def relative_root_dynamics(cfg, method: MethodSpec, dyn, body):
@@ -206,6 +228,7 @@ def track(cfg, method: MethodSpec, models: tuple, observations: StoredObservatio
     """
     watch = Stopwatch()
     dyn = make_dynamics(cfg, method, models)
+    prior_tau = float(getattr(dyn, "tau", float("nan")))          # NaN: the Baseline
     if method.dynamics == "model" and cfg.tracker.root_height == "relative":
         dyn = relative_root_dynamics(cfg, method, dyn, body)
     K = int(getattr(dyn, "components", 1))
@@ -280,7 +303,7 @@ def track(cfg, method: MethodSpec, models: tuple, observations: StoredObservatio
                 degenerate=res.degenerate, no_foreground=no_fg[:n], lost=monitor.lost[:n], reinit=restarted[:n],
                 coverage=monitor.coverage[:n], overlap=monitor.overlap[:n], estimate_loglik=monitor.loglik[:n],
                 low_ess=res.ess < LOW_ESS_FRACTION * cfg.tracker.particles, init_poses=init_poses,
-                init=init_text, start=start, stopped=n < len(frames_idx)), seconds
+                init=init_text, start=start, stopped=n < len(frames_idx), prior_tau=prior_tau), seconds
 
 
 # ----------------------------------------------------------------------------------------------
@@ -314,6 +337,7 @@ def run_job(cfg, job: Job, threads: int = 0, progress=log) -> Path:
     start = result.pop("start")
     start.update({f"body_{k}": v for k, v in fitted.items()})
     stopped = bool(result.pop("stopped"))
+    prior_tau = result.pop("prior_tau")
     warning = health_warning(result, cfg.tracker.particles, stopped)
     with atomic_path(out) as tmp, h5py.File(tmp, "w") as f:
         for k, v in result.items():
@@ -329,7 +353,8 @@ def run_job(cfg, job: Job, threads: int = 0, progress=log) -> Path:
         f.attrs.update(method=job.method, seed=job.seed, cameras=list(job.cameras), key=job.key,
                        format=JOB_FORMAT, version=__version__, particles=cfg.tracker.particles,
                        stamp=job_stamp(cfg, job), has_truth=merr is not None, init=init_text,
-                       config=dump_config(cfg), inputs=json.dumps(inputs, sort_keys=True), stopped=stopped)
+                       config=dump_config(cfg), inputs=json.dumps(inputs, sort_keys=True), stopped=stopped,
+                       prior_tau=prior_tau)
     if merr is not None:
         progress(f"  {job.key}: mean error {merr.mean():.1f} mm, {seconds['total']:.1f} s")
     else:

@@ -97,3 +97,25 @@ def energy(params: Params, x, z, hist, k) -> np.ndarray:
     c, d = _component_rows(chat, k), _component_rows(dhat, k)
     return (0.5 * np.sum((x - c) ** 2, axis=1) - np.sum(z * d, axis=1)
             - np.einsum("pi,pij,pj->p", x, params.W[k], z))
+
+
+def component_gaps(params: Params, hist) -> np.ndarray:
+    """Δ_p = F_(2)(x_p|h_p) − F_(1)(x_p|h_p) ≥ 0 (n,): how much lower the preferred component's free
+    energy is than the runner-up's at the start of a prediction's Gibbs chain, x_p = the newest frame
+    of the history h_p (``hist[:, :D]``). Needs K ≥ 2 components."""
+    hist = np.asarray(hist, dtype=np.float64)
+    D = params.W.shape[1]
+    if params.W.shape[0] < 2:
+        raise ValueError("component_gaps: a single CRBM has no runner-up component")
+    F = np.sort(free_energy(params, hist[:, :D], hist), axis=1)
+    return F[:, 1] - F[:, 0]
+
+
+def share_temperature(gaps, share: float) -> float:
+    """τ with exp(−median(Δ)/τ) = ``share``: at a typical history the runner-up component is drawn at
+    the first Gibbs step with about that probability relative to the preferred one (Eq. 16 at τ),
+    so about ``share`` of the particles can try another component in each frame."""
+    if not 0.0 < share < 1.0:
+        raise ValueError(f"share_temperature: share must lie in (0, 1), got {share}")
+    g = float(np.median(np.asarray(gaps, dtype=np.float64)))
+    return max(g, 1e-12) / float(np.log(1.0 / share))
