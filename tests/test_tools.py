@@ -64,3 +64,28 @@ def test_robustness_summary_counts_errors_and_lost_runs(tmp_path):
     assert out["methods"]["crbm"]["lost"][0] is None and out["methods"]["crbm"]["lost"][1] == 5
     assert out["methods"]["baseline"]["lost"] == [None]
     assert out["take"] == {"psnr": 36.0}
+
+
+def test_wrong_start_moves_and_turns_the_start_and_finds_the_recovery():
+    spec = importlib.util.spec_from_file_location("wrong_start_tool", TOOLS[0].parent / "wrong_start.py")
+    tool = importlib.util.module_from_spec(spec)
+    sys.modules["wrong_start_tool"] = tool
+    spec.loader.exec_module(tool)
+    from fasttrack.body.kinematics import pose_markers
+    from fasttrack.body.model import body_from_lengths, rest_pose
+    body = body_from_lengths(1750.0)
+    poses = np.tile(rest_pose(body), (30, 1))
+    poses[:, 0] += 20.0 * np.arange(30)                                # walking along +x
+    x = tool.wrong_poses(poses, 400.0, 180.0)
+    assert x.shape == (2, 40)
+    np.testing.assert_allclose(x[:, :2] - poses[:2, :2], [[0.0, 400.0], [0.0, 400.0]], atol=1e-9)   # to the left
+    m, m0 = pose_markers(x[:1], body)[0], pose_markers(poses[:1], body)[0]
+    c = m0[0]                                                          # the pelvis marker: the root
+    turned = 2.0 * c - m0                                              # 180° about the vertical through the root
+    turned[:, 2] = m0[:, 2]
+    turned[:, 1] += 400.0
+    np.testing.assert_allclose(m, turned, atol=1e-6)
+    e = np.array([300.0, 200.0, 70.0, 90.0, 60.0, 50.0, 40.0])
+    assert tool.recovery(e, 80.0) == 4 and tool.recovery(e, 80.0, hold=3) == 4
+    assert tool.recovery(e, 80.0, hold=4) is None and tool.recovery(e, 30.0) is None
+    assert tool.recovery(np.full(5, 10.0), 80.0, hold=5) == 0
