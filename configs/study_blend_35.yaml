@@ -69,6 +69,9 @@ methods:
   - {name: crbm_taylor, dynamics: model, model: {recipe: taylor, epochs: 500}, gibbs_steps: 30}
   - {name: l2, dynamics: model, model: {components: 2, labelled: true}}
   - {name: l2_tau100, dynamics: model, model: {components: 2, labelled: true}, tau: 100.0}
+  # departure: tau chosen on the training data (the runner-up component drawn with probability 0.01
+  # at the median training history; fasttrack.models.energy.share_temperature)
+  - {name: l2_share, dynamics: model, model: {components: 2, labelled: true}, tau_share: 0.01}
   - {name: l2_taylor, dynamics: model, model: {components: 2, labelled: true, recipe: taylor, epochs: 500}, gibbs_steps: 30}
   - {name: l2_fallback, dynamics: model, model: {components: 2, labelled: true}, fallback: 0.1}
   - {name: l2_noise_t100, dynamics: model, model: {components: 2, labelled: true, history_noise: 1.0}, tau: 100.0}

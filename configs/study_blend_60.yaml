@@ -64,6 +64,9 @@ methods:
   - {name: crbm, dynamics: model}
   - {name: l2, dynamics: model, model: {components: 2, labelled: true}}
   - {name: l2_tau100, dynamics: model, model: {components: 2, labelled: true}, tau: 100.0}
+  # departure: tau chosen on the training data (the runner-up component drawn with probability 0.01
+  # at the median training history; fasttrack.models.energy.share_temperature)
+  - {name: l2_share, dynamics: model, model: {components: 2, labelled: true}, tau_share: 0.01}
   - {name: l2_noise_t100, dynamics: model, model: {components: 2, labelled: true, history_noise: 1.0}, tau: 100.0}
   - {name: l2_fallback_t100, dynamics: model, model: {components: 2, labelled: true}, fallback: 0.1, tau: 100.0}
   - {name: u10_s5, dynamics: model, model: {components: 10, lr: 1.0e-2, lr_A: 1.0e-4}, tau: 100.0}

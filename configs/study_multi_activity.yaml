@@ -40,6 +40,10 @@ methods:
   - {name: l5_tau100, dynamics: model, model: {components: 5, labelled: true}, tau: 100.0}
   - {name: l5_taylor_t100, dynamics: model, model: {components: 5, labelled: true, recipe: taylor, epochs: 500}, gibbs_steps: 30, tau: 100.0}
   - {name: l5_lr10_t100, dynamics: model, model: {components: 5, labelled: true, lr: 1.0e-2, lr_A: 1.0e-4}, tau: 100.0}
+  # departure: tau chosen on the training data (the runner-up component drawn with probability 0.01
+  # at the median training history; fasttrack.models.energy.share_temperature)
+  - {name: l5_share, dynamics: model, model: {components: 5, labelled: true}, tau_share: 0.01}
+  - {name: l5_lr10_share, dynamics: model, model: {components: 5, labelled: true, lr: 1.0e-2, lr_A: 1.0e-4}, tau_share: 0.01}
   # imCRBM-10U: the settings of docs/RESULTS.md section 5 and Taylor's recipe at 500 epochs
   - {name: u10_s5, dynamics: model, model: {components: 10, lr: 1.0e-2, lr_A: 1.0e-4}, tau: 100.0}
   - {name: u10_taylor_t100, dynamics: model, model: {components: 10, recipe: taylor, epochs: 500}, gibbs_steps: 30, tau: 100.0}

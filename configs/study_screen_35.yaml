@@ -72,6 +72,9 @@ methods:
   # test temperature
   - {name: l2_tau10, dynamics: model, model: {components: 2, labelled: true}, tau: 10.0}
   - {name: l2_tau100, dynamics: model, model: {components: 2, labelled: true}, tau: 100.0}
+  # departure: tau chosen on the training data (the runner-up component drawn with probability 0.01
+  # at the median training history; fasttrack.models.energy.share_temperature)
+  - {name: l2_share, dynamics: model, model: {components: 2, labelled: true}, tau_share: 0.01}
   # Taylor's learning ingredients, one at a time
   - {name: l2_noise, dynamics: model, model: {components: 2, labelled: true, history_noise: 1.0}}
   - {name: l2_decay, dynamics: model, model: {components: 2, labelled: true, weight_decay: 2.0e-4}}

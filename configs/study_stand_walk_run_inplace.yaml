@@ -73,3 +73,6 @@ methods:
   - {name: l3, dynamics: model, model: {components: 3, labelled: true}}
   - {name: l3_tau100, dynamics: model, model: {components: 3, labelled: true}, tau: 100.0}
   - {name: l3_fallback, dynamics: model, model: {components: 3, labelled: true}, fallback: 0.1}
+  # departure: tau chosen on the training data (the runner-up component drawn with probability 0.01
+  # at the median training history; fasttrack.models.energy.share_temperature)
+  - {name: l3_share, dynamics: model, model: {components: 3, labelled: true}, tau_share: 0.01}
