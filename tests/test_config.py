@@ -90,3 +90,37 @@ def test_init_option_overrides_the_config(tmp_path):
     o = overrides_from(p.parse_args(["--init", str(tmp_path / "start.npy")]))
     assert o == {"tracker": {"init": str((tmp_path / "start.npy").resolve())}}
     assert overrides_from(p.parse_args([])) == {}
+
+
+def test_conditions_option_runs_the_config_under_a_preset_in_its_own_folder(tmp_path):
+    """``--conditions humaneva``: studio.conditions set, the run folder <output>_humaneva beside the
+    config's own, seeded with the priors trained there (never overwriting one it already has)."""
+    import argparse
+    from fasttrack.commands.common import add_override_arguments, overrides_from
+    from fasttrack.config import load_config
+    from fasttrack.errors import InputError
+    cfg = tmp_path / "cfgs" / "c.yaml"
+    cfg.parent.mkdir()
+    cfg.write_text("name: c\noutput: ../runs/c\n")
+    models = tmp_path / "runs" / "c" / "models"
+    models.mkdir(parents=True)
+    (models / "abc.h5").write_bytes(b"prior")
+    (models / "abc.h5.stamp").write_text("s1")
+    (models / "def.h5").write_bytes(b"clean")
+    seeded = tmp_path / "runs" / "c_humaneva" / "models"
+    seeded.mkdir(parents=True)
+    (seeded / "def.h5").write_bytes(b"kept")
+    p = argparse.ArgumentParser()
+    p.add_argument("config")
+    add_override_arguments(p)
+    o = overrides_from(p.parse_args([str(cfg), "--conditions", "humaneva"]))
+    assert o == {"studio": {"conditions": "humaneva"}, "output": str((tmp_path / "runs" / "c_humaneva").resolve())}
+    assert (seeded / "abc.h5").read_bytes() == b"prior" and (seeded / "abc.h5.stamp").read_text() == "s1"
+    assert (seeded / "def.h5").read_bytes() == b"kept"
+    c = load_config(cfg, o)
+    assert c.studio.conditions == "humaneva" and c.output == (tmp_path / "runs" / "c_humaneva").resolve()
+    # --output wins; nothing is copied there
+    o2 = overrides_from(p.parse_args([str(cfg), "--conditions", "humaneva", "--output", str(tmp_path / "elsewhere")]))
+    assert o2["output"] == str((tmp_path / "elsewhere").resolve()) and not (tmp_path / "elsewhere").exists()
+    with pytest.raises(InputError, match=r"--conditions 'foggy': not a capture-conditions preset; use one of clean, humaneva"):
+        overrides_from(p.parse_args([str(cfg), "--conditions", "foggy"]))

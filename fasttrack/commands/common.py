@@ -15,6 +15,10 @@ def add_override_arguments(p):
     p.add_argument("--frames", type=int, help="track at most this many frames (tracker.frames)")
     p.add_argument("--runs", type=int, help="runs per method (evaluation.runs)")
     p.add_argument("--particles", type=int, help="particles (tracker.particles)")
+    p.add_argument("--conditions", metavar="PRESET",
+                   help="capture conditions of the studio take (studio.conditions), e.g. humaneva; the run "
+                        "folder becomes <output>_<PRESET> unless --output is given, seeded with the priors "
+                        "already trained in the config's own folder (their stamps do not depend on the capture)")
     p.add_argument("--init", help="where the track starts (tracker.init): truth, search, or a file of initial poses "
                                   "(.h5 dataset 'poses', .npy, .csv; relative to the current folder)")
 
@@ -35,7 +39,40 @@ def overrides_from(args) -> dict:
         o.setdefault("evaluation", {})["runs"] = args.runs
     if getattr(args, "map", None):
         o["data"] = data_with_map(args.config, args.map)
+    if getattr(args, "conditions", None):
+        o.setdefault("studio", {})["conditions"] = args.conditions
+        if not getattr(args, "output", None):
+            o["output"] = str(conditions_output(args.config, args.conditions))
     return o
+
+
+def conditions_output(config, preset: str) -> Path:
+    """``<output>_<preset>`` of ``config`` (its ``output`` relative to the config's folder), with the
+    trained priors of ``<output>/models`` copied in where the new folder has none of that name: a
+    prior's stamp covers its data and settings, not the capture, so they are current there; the
+    runner checks every stamp again before it reuses one."""
+    # start-up: the command's stack loads when it runs (the CLI and --help stay fast)
+    from ..errors import InputError
+    from ..io import atomic_path
+    from ..schema import read_yaml
+    import shutil
+    from ..studio.conditions import PRESETS
+    if preset not in PRESETS:
+        raise InputError(f"--conditions {preset!r}: not a capture-conditions preset; use one of {', '.join(PRESETS)}")
+    raw = read_yaml(Path(config)).get("output")
+    if not isinstance(raw, str) or not raw:
+        raise InputError(f"{config}: output: no run folder named; give one in the config or --output")
+    clean = (Path(config).resolve().parent / raw).resolve()
+    out = clean.with_name(f"{clean.name}_{preset}")
+    src = clean / "models"
+    if src.is_dir():
+        (out / "models").mkdir(parents=True, exist_ok=True)
+        for f in sorted(src.iterdir()):
+            dst = out / "models" / f.name
+            if f.is_file() and not dst.exists() and not f.name.endswith(".tmp"):
+                with atomic_path(dst) as tmp:
+                    shutil.copyfile(f, tmp)
+    return out
 
 
 def data_with_map(config, skeleton_map: str) -> dict:
