@@ -29,7 +29,7 @@ CLEAN_SHA1 = "de1d95632a35f95e62db3e5d5474d417a54e4e85"
 #: every degradation explicitly at level 0
 LEVEL_ZERO = DegradeSettings(calib_rotation_deg=0.0, calib_centre_mm=0.0, calib_focal_pct=0.0, time_offset_frames=0.0,
                              noise_sigma=2.0, flicker_pct=0.0, lighting_pct=0.0, shutter=0.0, video_codec="none",
-                             grey=False, occluder="none", clothing_margin_mm=0.0, body_scale_pct=0.0)
+                             grey=False, occluder="none", prop="none", clothing_margin_mm=0.0, body_scale_pct=0.0)
 
 
 def small_rig(names=("BW1", "C1"), width=96, height=72):
@@ -433,3 +433,117 @@ def test_render_command_with_conditions(tmp_path, capsys):
     assert main(["render", str(path), "--frames", "2"]) == 2
     err = capsys.readouterr().err
     assert "studio.conditions" in err and "Traceback" not in err
+
+
+# ----------------------------------------------------------------------------------------------
+# moving prop
+# ----------------------------------------------------------------------------------------------
+
+def _blob_centroid(mask: np.ndarray) -> np.ndarray:
+    ys, xs = np.nonzero(mask)
+    return np.array([xs.mean(), ys.mean()])
+
+
+def test_a_moving_prop_is_foreground_moves_along_its_path_and_is_not_in_the_plates(tmp_path):
+    import cv2
+    from fasttrack.studio.conditions import prop_path, prop_solids
+    from fasttrack.vision.background import BackgroundModel
+    from fasttrack.vision.settings import ObserveSettings
+    rig = small_rig(("BW1",), 160, 120)
+    cam = rig.cameras[0]
+    n = 5
+    sk, t, solids = walker(n, start=(-600.0, -300.0))
+    truth = demo_truth(n, t, sk)
+    # a ball 400 mm across rolling at 6 m/s (100 mm per frame at 60 fps) along -x, 1.2 m from the actor
+    deg = DegradeSettings(prop="ball", prop_size_mm=400.0, prop_start_mm=(800.0, -1500.0), prop_speed_mps=6.0,
+                          prop_heading_deg=180.0)
+    st = StudioSettings(seed=3, save_masks=True, codec="FFV1", shadow=False, degrade=deg)
+    take = write_take(tmp_path / "prop", rig, st, solids, truth)
+    clean = write_take(tmp_path / "clean", rig, StudioSettings(seed=3, save_masks=True, codec="FFV1", shadow=False),
+                       solids, truth)
+    # absent from the plates (the empty studio of the plate session), never in the truth
+    assert np.array_equal(take.read_plates("BW1"), clean.read_plates("BW1"))
+    assert np.array_equal(take.read_masks("BW1"), clean.read_masks("BW1"))
+    prop = prop_solids(resolve(st), st.fps, n)
+    xy = prop_path(resolve(st), st.fps, n)
+    assert np.allclose(xy[-1] - xy[0], [-400.0, 0.0])                 # 6 m/s for 4 frames at 60 fps
+    alone = rd.Studio(rig.cameras, StudioSettings(seed=3, shadow=False))
+    model = BackgroundModel.fit(take.read_plates("BW1"), grey=True)
+    video = take.read_video("BW1")
+    centroids, projected = [], []
+    for f in range(n):
+        only = alone.frame(prop, f)[1][0].astype(bool) & ~clean.read_masks("BW1")[f].astype(bool)
+        assert only.sum() > 80                                         # in view: about 20 px across
+        fg = model.foreground(video[f], ObserveSettings(min_area=10)).astype(bool)
+        assert fg[only].mean() > 0.6                                   # background subtraction sees it
+        actor = cv2.dilate(clean.read_masks("BW1")[f], np.ones((5, 5), np.uint8)).astype(bool)
+        centroids.append(_blob_centroid(fg & ~actor))                  # the foreground that is not the actor
+        projected.append(cam.project(np.array([xy[f, 0], xy[f, 1], 200.0])))
+    shift, expect = centroids[-1] - centroids[0], projected[-1] - projected[0]
+    assert np.linalg.norm(expect) > 10.0                               # it moves (about 14 px)
+    assert np.linalg.norm(shift - expect) < 1.0 + 0.1 * np.linalg.norm(expect)
+    steps = np.diff(np.array(centroids), axis=0)                       # frame by frame along the path
+    assert np.all(steps @ expect > 0)
+    rec = take.info["conditions"]
+    assert rec["prop"] == "ball" and rec["prop_size_mm"] == 400.0 and rec["prop_speed_mps"] == 6.0
+    assert rec["prop_start_mm"] == [800.0, -1500.0] and rec["prop_end_mm"] == pytest.approx([400.0, -1500.0])
+    assert rec["prop_frames_in_view"] == {"BW1": n} and "prop_height_mm" not in rec
+    assert rec["prop_hidden_share"]["BW1"] == pytest.approx(0.0)        # it passes beside the actor
+    # none (any size or path) is the clean take, bit for bit
+    off = write_take(tmp_path / "off", rig, dataclasses.replace(st, degrade=dataclasses.replace(deg, prop="none")),
+                     solids, truth)
+    assert np.array_equal(off.read_video("BW1"), clean.read_video("BW1")) and "conditions" not in off.info
+
+
+def test_a_prop_passes_between_the_camera_and_the_actor(tmp_path):
+    from fasttrack.studio.take import describe_lines
+    rig = small_rig(("BW1",), 160, 120)
+    cam = rig.cameras[0]
+    n = 5
+    sk, t, solids = walker(n, start=(-600.0, -300.0))
+    truth = demo_truth(n, t, sk)
+    # a barrel 300 mm across, 1.8 m tall, crossing the line from BW1 to the actor 900 mm in front of it at frame 2
+    u = (cam.center[:2] - t[2, 0, :2]) / np.linalg.norm(cam.center[:2] - t[2, 0, :2])
+    cross, side = t[2, 0, :2] + 900.0 * u, np.array([-u[1], u[0]])
+    speed = 3.0                                                        # 50 mm per frame
+    deg = DegradeSettings(prop="barrel", prop_size_mm=300.0, prop_height_mm=1800.0,
+                          prop_start_mm=tuple(cross - 2 * 50.0 * side), prop_speed_mps=speed,
+                          prop_heading_deg=float(np.rad2deg(np.arctan2(side[1], side[0]))))
+    st = StudioSettings(seed=3, save_masks=True, codec="FFV1", degrade=deg)
+    take = write_take(tmp_path / "barrel", rig, st, solids, truth)
+    open_mask = rd.Studio(rig.cameras, StudioSettings(seed=3)).frame(solids, 2)[1][0].astype(bool)
+    seen = take.read_masks("BW1")[2].astype(bool)
+    assert np.all(seen <= open_mask)                                   # the truth: the actor's visible pixels
+    assert seen.sum() < 0.5 * open_mask.sum()                          # the barrel hides most of it
+    rec = take.info["conditions"]
+    assert rec["prop"] == "barrel" and rec["prop_height_mm"] == 1800.0
+    open_px = sum(rd.Studio(rig.cameras, StudioSettings(seed=3)).frame(solids, f)[1][0].sum() for f in range(n))
+    share = 1.0 - take.read_masks("BW1").sum() / open_px                # measured on the rendered masks
+    assert rec["prop_hidden_share"]["BW1"] == pytest.approx(share) and rec["prop_hidden_share_all"] == pytest.approx(share)
+    assert 0.2 < share < 1.0
+    lines = describe_lines(resolve(st), st, rec)
+    assert any("prop barrel 300 mm 3 m/s" in x for x in lines)
+    assert lines[-1] == f"prop in view 5-5 frames, hides {100 * share:.0f} %"
+    # a path through the actor, or a barrel shorter than it is wide: one line naming the key
+    for bad, key in ((dataclasses.replace(deg, prop_start_mm=tuple(t[0, 0, :2]), prop_speed_mps=0.0), "prop_start_mm"),
+                     (dataclasses.replace(deg, prop_height_mm=200.0), "prop_height_mm")):
+        with pytest.raises(InputError, match=key) as e:
+            write_take(tmp_path / "bad", rig, dataclasses.replace(st, degrade=bad), solids, truth)
+        assert "\n" not in str(e.value)
+
+
+def test_prop_settings_errors(tmp_path):
+    from fasttrack.config import load_config
+    text = (ROOT / "configs/quickstart.yaml").read_text().replace("../", str(ROOT) + "/")
+    good = "  seed: 0\n  degrade: {prop: ball, prop_size_mm: 400, prop_start_mm: [1500, 1000], prop_speed_mps: 1.2}\n\nobserve:"
+    p = tmp_path / "c.yaml"
+    p.write_text(text.replace("  seed: 0\n\nobserve:", good))
+    cfg = load_config(p)
+    assert cfg.studio.degrade.prop == "ball" and cfg.studio.degrade.prop_start_mm == (1500.0, 1000.0)
+    for old, new, key in (("prop: ball", "prop: chair", "prop"), ("prop_size_mm: 400", "prop_size_mm: 0", "prop_size_mm"),
+                          ("prop_speed_mps: 1.2", "prop_speed_mps: 50", "prop_speed_mps"),
+                          ("prop_start_mm: [1500, 1000]", "prop_start_mm: [1500]", "prop_start_mm")):
+        p.write_text(text.replace("  seed: 0\n\nobserve:", good.replace(old, new)))
+        with pytest.raises(InputError, match=key) as e:
+            load_config(p)
+        assert "\n" not in str(e.value)

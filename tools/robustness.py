@@ -3,26 +3,38 @@
 Usage::
 
     python tools/robustness.py configs/robustness_walk.yaml calib_rotation_deg 0.5 1.5 [--runs 2] [--workers 2]
+    python tools/robustness.py configs/robustness_walk.yaml video_quality 30 10      # MJPG implied
+    python tools/robustness.py configs/robustness_walk.yaml distractor data/mocap/cmu/bvh/02_01.bvh
+    python tools/robustness.py configs/robustness_walk.yaml occluder_width_mm 200 --with "occluder_cameras=[BW1, BW2]"
     python tools/robustness.py configs/robustness_walk.yaml --plot docs/results   # curves of every study run
 
 For each level L the config's sweep runs with ``studio.degrade.<field>: L`` into
-``<output>/<field>_<L>/`` (level 0 is the config itself, in ``<output>/clean/``); the trained priors are
+``<output>/<field>_<L>/`` (level 0 is the config itself, in ``<output>/clean/``); a level that is not a
+number is a word or a path (``video_codec mp4v``, ``occluder box``, ``prop ball``, ``distractor FILE``:
+the folder is named by the file's stem). Some fields imply another (:data:`IMPLIED`: a pillar width
+sets ``occluder: pillar``, a JPEG quality ``video_codec: MJPG``, a prop field ``prop: ball``);
+``--with KEY=VALUE`` (YAML value, repeatable) sets further degrade fields for every level of the
+series, which is then recorded as ``<field>[KEY=VALUE,...]`` and its folders named
+``<field>_<L>_<KEY>-<VALUE>``. The trained priors are
 copied from the clean folder (same stamps), so only the take, the observations and the jobs are made
 again. Per level it records, per method: the mean ± std over runs of the sequence error, the runs lost
 (error above 200 mm for 10 consecutive frames, as docs/results/summarize.py), and the measured
 effect in the take (calibration error in pixels, occluded share, PSNR) into ``<output>/study.json``.
-``--plot DIR`` writes one PNG per studied field (``robustness_<field>.png``) from that file.
+``--plot DIR`` writes one PNG per studied series (``robustness_<series>.png``, brackets and commas
+replaced) from that file; a series whose levels are words is plotted against them as categories.
 """
 from __future__ import annotations
 
 import argparse
 import json
+import re
 import shutil
 import sys
 from pathlib import Path
 
 import h5py
 import numpy as np
+import yaml
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
@@ -35,9 +47,58 @@ UNITS = {"calib_rotation_deg": "calibration rotation error (deg per camera)",
          "calib_centre_mm": "calibration centre error (mm per camera)",
          "noise_sigma": "sensor noise sigma (grey levels)", "occluder_width_mm": "pillar width (mm)",
          "flicker_pct": "gain flicker (% per frame)", "clothing_margin_mm": "clothing margin (mm)",
-         "body_scale_pct": "body scale (%)", "time_offset_frames": "camera time offset (frames, max)"}
+         "body_scale_pct": "body scale (%)", "time_offset_frames": "camera time offset (frames, max)",
+         "calib_focal_pct": "focal length error (% per camera)", "lighting_pct": "take brighter than the plates (%)",
+         "shutter": "open shutter (frames)", "video_quality": "MJPG (JPEG) quality (clean: no codec, at 100)",
+         "video_codec": "lossy codec", "distractor": "distractor (mocap take)", "occluder": "occluder",
+         "prop": "moving prop"}
 #: fields whose curve is plotted against a measured quantity of the take instead of the setting
 MEASURED_X = {"occluder_width_mm": ("occluded_share_all", "share of the actor hidden (all cameras, all frames)")}
+#: the x of the clean take where it is not 0 (a JPEG quality: the clean take has no codec)
+CLEAN_X = {"video_quality": 100.0}
+#: degrade fields a studied field implies (the rest of the degradation it measures)
+IMPLIED = {"occluder_width_mm": {"occluder": "pillar"}, "video_quality": {"video_codec": "MJPG"},
+           "prop_size_mm": {"prop": "ball"}, "prop_speed_mps": {"prop": "ball"}}
+
+
+def level_value(text: str):
+    """A level from the command line: a float when it reads as one, else the word or path itself."""
+    try:
+        return float(text)
+    except ValueError:
+        return text
+
+
+def level_name(level) -> str:
+    """The level as a study key and folder part: ``0.5``, ``mp4v``, the stem of a file."""
+    if isinstance(level, float):
+        return f"{level:g}"
+    p = Path(level)
+    return p.stem if p.suffix else str(level)
+
+
+def series_key(field: str, extra: dict) -> str:
+    """The study key of a field's series with the fixed settings ``extra``: ``field`` or ``field[k=v,...]``."""
+    if not extra:
+        return field
+    return field + "[" + ",".join(f"{k}={_text(v)}" for k, v in extra.items()) + "]"
+
+
+def _text(v) -> str:
+    return ",".join(map(str, v)) if isinstance(v, (list, tuple)) else str(v)
+
+
+def _slug(text: str) -> str:
+    return re.sub(r"[^A-Za-z0-9_.+-]+", "-", text).strip("-")
+
+
+def folder_name(field: str, level, extra: dict) -> str:
+    return _slug("_".join([f"{field}_{level_name(level)}"] + [f"{k}-{_text(v)}" for k, v in extra.items()]))
+
+
+def base_field(key: str) -> str:
+    """The studied field of a series key (``occluder_width_mm[occluder_cameras=BW1,BW2]`` → ``occluder_width_mm``)."""
+    return key.split("[", 1)[0]
 
 
 
@@ -69,14 +130,15 @@ def copy_priors(src: Path, dst: Path) -> None:
             shutil.copy2(p, dst / "models" / p.name)
 
 
-def run_level(config: str, output: Path, field: str | None, level: float, runs: int | None, workers: int) -> dict:
-    name = "clean" if field is None else f"{field}_{level:g}"
+def run_level(config: str, output: Path, field: str | None, level, runs: int | None, workers: int,
+              extra: dict | None = None) -> dict:
+    extra = dict(extra or {})
+    name = "clean" if field is None else folder_name(field, level, extra)
     folder = output / name
     over: dict = {"output": str(folder)}
     if field is not None:
-        over["studio"] = {"degrade": {field: (level if field != "occluder_width_mm" else level)}}
-        if field == "occluder_width_mm":
-            over["studio"]["degrade"]["occluder"] = "pillar"
+        value = str(Path(level).resolve()) if field == "distractor" else level
+        over["studio"] = {"degrade": {**IMPLIED.get(field, {}), **extra, field: value}}
         copy_priors(output / "clean", folder)
     if runs is not None:
         over["evaluation"] = {"runs": runs}
@@ -92,11 +154,20 @@ def plot(study: dict, out_dir: Path) -> list[Path]:
     import matplotlib.pyplot as plt
     written = []
     clean = study.get("clean")
-    for field, levels in study.get("fields", {}).items():
-        rows = sorted(((float(k), v) for k, v in levels.items()), key=lambda r: r[0])
+    for key, levels in study.get("fields", {}).items():
+        field = base_field(key)
+        words = not all(isinstance(level_value(k), float) for k in levels)
+        if words:       # categories: clean, then the levels in the order they were run
+            rows = [(float(i + 1), v) for i, v in enumerate(levels.values())]
+            ticks = ["clean"] + list(levels)
+        else:
+            rows = sorted(((float(k), v) for k, v in levels.items()), key=lambda r: r[0])
+        x0 = CLEAN_X.get(field, 0.0)
         if clean is not None:
-            rows = [(0.0, clean)] + [r for r in rows if r[0] != 0.0]
+            rows = [(x0, clean)] + [r for r in rows if r[0] != x0]
         xkey, xlabel = MEASURED_X.get(field, (None, UNITS.get(field, field)))
+        if key != field:
+            xlabel += f"; {key[len(field) + 1:-1]}"
         fig, ax = plt.subplots(figsize=(5.2, 3.6))
         methods = sorted({m for _, r in rows for m in r["methods"]})
         for m in methods:
@@ -104,7 +175,7 @@ def plot(study: dict, out_dir: Path) -> list[Path]:
             for lv, r in rows:
                 if m not in r["methods"]:
                     continue
-                x = lv if xkey is None else (0.0 if lv == 0.0 else r["take"].get(xkey, np.nan))
+                x = lv if xkey is None else (0.0 if lv == x0 else r["take"].get(xkey, np.nan))
                 e = np.array(r["methods"][m]["errors"])
                 xs.append(x)
                 ys.append(e.mean())
@@ -115,13 +186,16 @@ def plot(study: dict, out_dir: Path) -> list[Path]:
                 if n:
                     ax.annotate(f"{n} lost", (x, y), textcoords="offset points", xytext=(4, 6), fontsize=8,
                                 color=line[0].get_color())
+        if words:
+            ax.set_xticks(range(len(ticks)), ticks)
+            ax.set_xlim(-0.5, len(ticks) - 0.5)
         ax.set_xlabel(xlabel)
         ax.set_ylabel("15-marker error (mm)")
-        ax.set_title(f"quickstart walk 07_01, 4 cameras: {field}")
+        ax.set_title(f"quickstart walk 07_01, 4 cameras: {field}", fontsize=10)
         ax.grid(alpha=0.3)
         ax.legend()
         fig.tight_layout()
-        p = out_dir / f"robustness_{field}.png"
+        p = out_dir / f"robustness_{_slug(key)}.png"
         fig.savefig(p, dpi=110)
         plt.close(fig)
         written.append(p)
@@ -132,7 +206,9 @@ def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("config")
     ap.add_argument("field", nargs="?")
-    ap.add_argument("levels", nargs="*", type=float)
+    ap.add_argument("levels", nargs="*", type=level_value)
+    ap.add_argument("--with", dest="extra", action="append", default=[], metavar="KEY=VALUE",
+                    help="a further studio.degrade field for every level (YAML value; repeatable)")
     ap.add_argument("--runs", type=int, default=None)
     ap.add_argument("--workers", type=int, default=2)
     ap.add_argument("--plot", default=None, metavar="DIR")
@@ -141,17 +217,25 @@ def main(argv=None) -> int:
     output = Path(cfg.output)
     path = output / "study.json"
     study = json.loads(path.read_text()) if path.is_file() else {"config": a.config, "fields": {}}
+    extra = {}
+    for item in a.extra:
+        k, sep, v = item.partition("=")
+        if not sep:
+            ap.error(f"--with {item!r}: give KEY=VALUE")
+        extra[k.strip()] = yaml.safe_load(v)
     if a.field:
+        key = series_key(a.field, extra)
         if "clean" not in study or a.runs is not None:
             study["clean"] = run_level(a.config, output, None, 0.0, a.runs, a.workers)
             path.write_text(json.dumps(study, indent=1))
         for lv in a.levels:
-            study["fields"].setdefault(a.field, {})[f"{lv:g}"] = run_level(a.config, output, a.field, lv, a.runs,
-                                                                           a.workers)
+            name = level_name(lv)
+            study["fields"].setdefault(key, {})[name] = run_level(a.config, output, a.field, lv, a.runs,
+                                                                  a.workers, extra)
             path.write_text(json.dumps(study, indent=1))
-            print(f"{a.field} {lv:g}: " + ", ".join(
+            print(f"{key} {name}: " + ", ".join(
                 f"{m} {np.mean(v['errors']):.1f} mm (lost {sum(x is not None for x in v['lost'])})"
-                for m, v in study["fields"][a.field][f"{lv:g}"]["methods"].items()), flush=True)
+                for m, v in study["fields"][key][name]["methods"].items()), flush=True)
     if a.plot:
         for p in plot(study, Path(a.plot)):
             print(p)

@@ -23,7 +23,13 @@ does not depend on the rig subset or on the frames rendered.
 * distractor: a second actor from another mocap take, in the image and the plates' absence, never in
   the truth; occluders: boxes added to the scene (and the plates), the share of the actor they hide
   measured on the rendered masks; loose clothing: every solid of the actor inflated by a margin;
-  body-shape mismatch: the truth.h5 body (the tracker's) scaled by 1 + body_scale_pct / 100.
+  body-shape mismatch: the truth.h5 body (the tracker's) scaled by 1 + body_scale_pct / 100;
+* moving prop: a solid on the floor whose ground centre at time t = f / fps (s) is
+  p(t) = prop_start_mm + 1000 · prop_speed_mps · t · (cos h, sin h), h = prop_heading_deg — a ball of
+  diameter ``prop_size_mm`` or a barrel (an upright cylinder with round ends, that diameter,
+  ``prop_height_mm`` tall). Like the distractor it is rendered with the actor (after it: the z-buffer
+  puts it in front of or behind the actor, it casts a shadow, the time offsets and the open shutter
+  act on it) and is in neither the plates nor the truth's masks; no randomness.
 """
 from __future__ import annotations
 
@@ -38,6 +44,7 @@ import numpy as np
 from ..errors import InputError, RunError
 from ..vision.camera import Camera, perturbed
 from .scene import PLAIN, PLANKS, Scene
+from .solids import Solids, capsules, ellipsoids
 from .streams import camera_key, stream
 
 #: random streams of the conditions (beside the studio's STREAM_SCENE, STREAM_FRAME, STREAM_PLATE)
@@ -50,6 +57,8 @@ DEFAULT_JPEG_QUALITY = 90
 CLEARANCE_MM = 100.0
 PILLAR_ALBEDO = (0.62, 0.60, 0.56)
 BOX_ALBEDO = (0.46, 0.34, 0.22)
+#: albedo of the moving props (unlike the actor's clothes and the room)
+PROP_ALBEDO = {"ball": (0.80, 0.62, 0.16), "barrel": (0.20, 0.42, 0.30)}
 
 
 @dataclass(frozen=True)
@@ -76,6 +85,12 @@ class Conditions:
     occluder_height_mm: float = 900.0
     occluder_distance_mm: float = 2500.0
     occluder_cameras: tuple[str, ...] = ()
+    prop: str = "none"
+    prop_size_mm: float = 500.0
+    prop_height_mm: float = 900.0
+    prop_start_mm: tuple[float, float] = (1800.0, 1200.0)
+    prop_speed_mps: float = 1.5
+    prop_heading_deg: float = 180.0
     clothing_margin_mm: float = 0.0
     body_scale_pct: float = 0.0
 
@@ -97,7 +112,8 @@ UNITS = (("calib_rotation_deg", "deg", "calib rot"), ("calib_centre_mm", "mm", "
          ("calib_focal_pct", "%", "calib focal"), ("time_offset_frames", "frames", "sync"),
          ("noise_sigma", "grey", "noise"), ("flicker_pct", "%", "flicker"), ("lighting_pct", "%", "lighting"),
          ("shutter", "frame", "shutter"), ("video_codec", "", "codec"), ("grey", "", "grey"),
-         ("distractor", "", "distractor"), ("occluder", "", "occluder"), ("clothing_margin_mm", "mm", "clothing"),
+         ("distractor", "", "distractor"), ("occluder", "", "occluder"), ("prop", "", "prop"),
+         ("clothing_margin_mm", "mm", "clothing"),
          ("body_scale_pct", "%", "body scale"))
 
 
@@ -117,6 +133,9 @@ def resolve(st) -> Conditions:
             raise InputError("studio.degrade.video_quality: OpenCV's mp4v writer has no quality setting (it uses "
                              "its own bitrate); leave video_quality null or use video_codec: MJPG")
         c = replace(c, video_quality=None)
+    if c.prop == "barrel" and c.prop_height_mm < c.prop_size_mm:
+        raise InputError(f"studio.degrade.prop_height_mm: a barrel {c.prop_size_mm:g} mm across is at least as tall "
+                         f"({c.prop_height_mm:g} mm given); raise prop_height_mm or use prop: ball")
     return c
 
 
@@ -154,6 +173,8 @@ def describe(c: Conditions, st) -> tuple[str, ...]:
             parts.append(f"distractor {Path(v).stem}")
         elif name == "occluder":
             parts.append(f"{v} {c.occluder_width_mm:g} mm")
+        elif name == "prop":
+            parts.append(f"prop {v} {c.prop_size_mm:g} mm {c.prop_speed_mps:g} m/s")
         elif name == "noise_sigma":
             parts.append(f"noise sigma {v:g}")
         else:
@@ -183,6 +204,11 @@ def record(c: Conditions, st) -> dict:
         if name == "occluder":
             out.update(occluder_width_mm=c.occluder_width_mm, occluder_height_mm=c.occluder_height_mm,
                        occluder_distance_mm=c.occluder_distance_mm, occluder_cameras=list(c.occluder_cameras))
+        if name == "prop":
+            out.update(prop_size_mm=c.prop_size_mm, prop_start_mm=[float(x) for x in c.prop_start_mm],
+                       prop_speed_mps=c.prop_speed_mps, prop_heading_deg=c.prop_heading_deg)
+            if v == "barrel":
+                out["prop_height_mm"] = c.prop_height_mm
     return out
 
 
@@ -295,6 +321,47 @@ def with_occluders(scene, boxes, c: Conditions):
                  np.ascontiguousarray(np.concatenate([scene.colours.reshape(-1, 2, 3), cols])),
                  np.ascontiguousarray(np.concatenate([scene.style.reshape(-1, 4), sty])),
                  scene.floor, scene.floor_style, scene.tiles, scene.grain)
+
+
+# ----------------------------------------------------------------------------------------------
+# moving prop
+# ----------------------------------------------------------------------------------------------
+
+def prop_path(c: Conditions, fps: float, n_frames: int) -> np.ndarray:
+    """(F, 2) ground centre (mm) of the prop at frames 0..F−1: start + speed · t · (cos h, sin h), t = f / fps."""
+    h = np.deg2rad(c.prop_heading_deg)
+    t = np.arange(n_frames, dtype=np.float64) / float(fps)
+    return np.asarray(c.prop_start_mm, dtype=np.float64) + \
+        (1000.0 * c.prop_speed_mps * t)[:, None] * np.array([np.cos(h), np.sin(h)])
+
+
+def prop_solids(c: Conditions, fps: float, n_frames: int) -> Solids | None:
+    """The moving prop of the conditions as solids on the floor (None when ``prop`` is none): a ball
+    (a sphere of diameter ``prop_size_mm``) or a barrel (a capsule of that diameter, ``prop_height_mm`` tall)."""
+    if c.prop == "none":
+        return None
+    xy = prop_path(c, fps, n_frames)
+    r = 0.5 * c.prop_size_mm
+    col = [PROP_ALBEDO[c.prop]]
+    if c.prop == "ball":
+        centres = np.concatenate([xy, np.full((n_frames, 1), r)], axis=1)[:, None]
+        axes = np.broadcast_to(np.eye(3), (n_frames, 1, 3, 3))
+        return ellipsoids(centres, axes, [[r, r, r]], col, names=("prop",), parts=("prop",))
+    lo = np.concatenate([xy, np.full((n_frames, 1), r)], axis=1)
+    hi = np.concatenate([xy, np.full((n_frames, 1), c.prop_height_mm - r)], axis=1)
+    return capsules(np.stack([lo, hi], axis=1)[:, None], [[r, r]], col, names=("prop",), parts=("prop",))
+
+
+def check_prop_clear(prop: Solids, bounds: np.ndarray, what: str = "actor") -> None:
+    """One-line InputError when the prop's footprint comes within CLEARANCE_MM of the ``what``'s solids
+    (``bounds`` (F, S, 2, 3)) in the same frame."""
+    plo, phi = prop.bounds[:, 0, 0, :2], prop.bounds[:, 0, 1, :2]
+    lo, hi = bounds[..., 0, :2].min(1), bounds[..., 1, :2].max(1)
+    near = np.all((plo < hi + CLEARANCE_MM) & (phi > lo - CLEARANCE_MM), axis=-1)
+    if near.any():
+        f = int(np.flatnonzero(near)[0])
+        raise InputError(f"studio.degrade.prop_start_mm: the prop runs into the {what} (frame {f}); move its path "
+                         f"(prop_start_mm, prop_heading_deg) or change prop_speed_mps")
 
 
 # ----------------------------------------------------------------------------------------------

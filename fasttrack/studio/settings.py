@@ -50,6 +50,15 @@ occluder_width_mm       mm     its width (a square footprint)
 occluder_height_mm      mm     the box's height (a pillar reaches the ceiling)
 occluder_distance_mm    mm     its distance from the capture-volume centre, on the line to the camera
 occluder_cameras        —      cameras that get one (empty: all)
+prop                    —      none, ball or barrel: a solid moving across the floor during the take, in the
+                               video only (not the plates: background subtraction sees it as foreground;
+                               never in the truth); it may pass between a camera and the actor
+prop_size_mm            mm     its diameter (default 500)
+prop_height_mm          mm     the barrel's height, at least its diameter (an upright cylinder with round
+                               ends; default 900)
+prop_start_mm           mm     (x, y) of its centre on the floor at the take's first frame (default (1800, 1200))
+prop_speed_mps          m/s    its constant ground speed (default 1.5)
+prop_heading_deg        deg    its direction of travel, from world +x towards +y (default 180)
 clothing_margin_mm      mm     every actor solid is this much wider than the skeleton's (loose clothes)
 body_scale_pct          %      the tracker's body (truth.h5) is scaled by 1 + this / 100 against the actor
 ======================  =====  ===============================================================
@@ -110,8 +119,18 @@ class DegradeSettings:
     occluder_height_mm: Optional[float] = bounded(None, gt=0.0, le=3000.0)
     occluder_distance_mm: Optional[float] = bounded(None, ge=0.0, le=20000.0)
     occluder_cameras: Optional[tuple[str, ...]] = None
+    prop: Optional[Literal["none", "ball", "barrel"]] = None
+    prop_size_mm: Optional[float] = bounded(None, gt=0.0, le=3000.0)
+    prop_height_mm: Optional[float] = bounded(None, gt=0.0, le=3000.0)
+    prop_start_mm: Optional[tuple[float, float]] = None
+    prop_speed_mps: Optional[float] = bounded(None, ge=0.0, le=20.0)
+    prop_heading_deg: Optional[float] = bounded(None, ge=-360.0, le=360.0)
     clothing_margin_mm: Optional[float] = bounded(None, ge=0.0, le=300.0)
     body_scale_pct: Optional[float] = bounded(None, ge=-50.0, le=100.0)
+
+    #: fields added after degraded takes were first stamped: left out of the stamp while null
+    STAMP_OMIT_AT_DEFAULT: ClassVar[tuple[str, ...]] = ("prop", "prop_size_mm", "prop_height_mm", "prop_start_mm",
+                                                        "prop_speed_mps", "prop_heading_deg")
 
 
 @dataclass(frozen=True)

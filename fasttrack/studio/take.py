@@ -28,8 +28,8 @@ from ..take import (RIG_FILE, TRUTH_FILE, Take, Truth, calibration_paths, plate_
                     read_video, rig_document, video_path, write_truth)
 from ..take.truth import BODY_FIELDS, FORMAT
 from ..vision.calibration import camera_mapping, write_camera
-from .conditions import (CLEARANCE_MM, calibration_error, check_clear, describe, given_cameras, is_clean,
-                         record, resolve, scaled_body)
+from .conditions import (CLEARANCE_MM, calibration_error, check_clear, check_prop_clear, describe, given_cameras,
+                         is_clean, prop_path, prop_solids, record, resolve, scaled_body)
 from .render import Studio
 from .rig import VOLUME_TARGET, Rig, load_rig
 from .settings import ClothingSettings
@@ -72,7 +72,8 @@ def write_take(out, rig: Rig, settings, solids: Solids, truth: Truth, progress=N
     video; the calibration files and rig.json hold the cameras the tracker is *given* (with the
     calibration error), truth.h5 the body it is given (scaled), and rig.json's ``take.conditions``
     records the conditions, the drawn errors and offsets, the codec's PSNR and the occluded share.
-    ``distractor``: a second actor's solids (same frames), rendered but never in the truth or masks.
+    ``distractor``: a second actor's solids (same frames), rendered but never in the truth or masks;
+    the conditions' moving prop (:func:`.conditions.prop_solids`) is rendered the same way, after it.
     """
     out = Path(out)
     if solids.n_frames != truth.n_frames:
@@ -82,8 +83,15 @@ def write_take(out, rig: Rig, settings, solids: Solids, truth: Truth, progress=N
     if distractor is not None and distractor.n_frames != solids.n_frames:
         raise ValueError(f"distractor has {distractor.n_frames} frames, the actor {solids.n_frames}")
     check_clear(studio.occluders, solids.bounds)
-    scene_solids = solids if distractor is None else concat(solids, distractor)
-    tracked = None if distractor is None else solids.n_solids
+    prop = prop_solids(cond, settings.fps, solids.n_frames)
+    if prop is not None:
+        check_prop_clear(prop, solids.bounds)
+        if distractor is not None:
+            check_prop_clear(prop, distractor.bounds, "distractor")
+    extras = [x for x in (distractor, prop) if x is not None]
+    scene_solids = concat(solids, *extras) if extras else solids
+    tracked = solids.n_solids if extras else None
+    without_prop = solids if distractor is None else concat(solids, distractor)      # the prop's hidden share
     seen = visible_frames(studio, solids)
     blind = [c.name for c, s in zip(rig.cameras, seen) if not s.any()]
     if blind:
@@ -96,12 +104,16 @@ def write_take(out, rig: Rig, settings, solids: Solids, truth: Truth, progress=N
         if settings.save_masks else None
     coverage = np.zeros((len(rig.cameras), F))
     hidden = np.zeros((len(rig.cameras), 2))           # (visible, unoccluded) actor pixels per camera
+    prop_hidden = np.zeros((len(rig.cameras), 2))      # (visible, visible without the prop) actor pixels
     t0 = time.perf_counter()
     with contextlib.ExitStack() as stack:
         vids = [_video_out(stack, video_path(out, c.name), c, rig.fps, settings.codec, cond, mid)
                 for c in rig.cameras]
         for f in range(F):
             images, mks, opened = studio.frame_layers(scene_solids, f, frame_number=f, tracked=tracked)
+            if prop is not None:
+                free = studio.frame(without_prop, f, frame_number=f, tracked=None if distractor is None else tracked)[1]
+                prop_hidden += [(int(m.sum()), int(x.sum())) for m, x in zip(mks, free)]
             for i, (vw, img) in enumerate(zip(vids, images)):
                 vw.write(img)
                 coverage[i, f] = mks[i].mean()
@@ -141,7 +153,8 @@ def write_take(out, rig: Rig, settings, solids: Solids, truth: Truth, progress=N
             "frames_with_actor": {c.name: int((coverage[i] > 0).sum()) for i, c in enumerate(rig.cameras)}}
     extra = ()
     if not is_clean(cond, settings):
-        rec = conditions_record(cond, settings, rig, given, truth, studio, hidden, vids, plate_psnr)
+        rec = conditions_record(cond, settings, rig, given, truth, studio, hidden, vids, plate_psnr,
+                                None if prop is None else (visible_frames(studio, prop), prop_hidden))
         info["conditions"] = rec
         extra = describe_lines(cond, settings, rec)
     with atomic_path(out / RIG_FILE) as tmp:
@@ -152,13 +165,18 @@ def write_take(out, rig: Rig, settings, solids: Solids, truth: Truth, progress=N
     return read_take(out, need_truth=True)
 
 
-def conditions_record(cond, settings, rig: Rig, given, truth: Truth, studio: Studio, hidden, vids, plate_psnr) -> dict:
+def conditions_record(cond, settings, rig: Rig, given, truth: Truth, studio: Studio, hidden, vids, plate_psnr,
+                      prop_seen=None) -> dict:
     """rig.json's ``take.conditions``: the settings that are on and what they did, per camera.
 
     ``calibration_px``: the mean image distance (pixels) between the truth markers of the middle
     frame projected by the true and by the given camera; ``time_offsets_frames``: the drawn δ_k;
     ``video_psnr_db`` / ``plate_psnr_db``: PSNR of the middle frame / first plate after the codec;
-    ``occluded_share``: the share of the actor's unoccluded pixels the occluders hide (all frames).
+    ``occluded_share``: the share of the actor's unoccluded pixels the occluders hide (all frames);
+    ``prop_frames_in_view``: the frames in which the moving prop reaches each camera's image (the
+    screen-rectangle test), ``prop_hidden_share``: the share of the actor's pixels (rendered without
+    the prop) it hides, per camera and over all (``prop_seen``: (C, F) in view, (C, 2) those pixel
+    counts with and without it); ``prop_end_mm``: its ground centre at the last frame.
     """
     rec = record(cond, settings)
     names = [c.name for c in rig.cameras]
@@ -183,6 +201,13 @@ def conditions_record(cond, settings, rig: Rig, given, truth: Truth, studio: Stu
         tot = hidden.sum(0)
         rec["occluded_share_all"] = float(1.0 - tot[0] / tot[1]) if tot[1] > 0 else 0.0
         rec["occluders"] = [{"camera": n, "min_mm": lo.tolist(), "max_mm": hi.tolist()} for n, lo, hi in studio.occluders]
+    if prop_seen is not None:
+        seen, px = prop_seen
+        rec["prop_end_mm"] = [float(x) for x in prop_path(cond, settings.fps, truth.n_frames)[-1]]
+        rec["prop_frames_in_view"] = {n: int(s.sum()) for n, s in zip(names, seen)}
+        rec["prop_hidden_share"] = {n: float(1.0 - h[0] / h[1]) if h[1] > 0 else 0.0 for n, h in zip(names, px)}
+        tot = px.sum(0)
+        rec["prop_hidden_share_all"] = float(1.0 - tot[0] / tot[1]) if tot[1] > 0 else 0.0
     return rec
 
 
@@ -198,6 +223,9 @@ def describe_lines(cond, settings, rec: dict) -> tuple[str, ...]:
         lines.append(f"calibration error {np.mean(px):.1f} px mean")
     if "occluded_share_all" in rec:
         lines.append(f"actor hidden {100 * rec['occluded_share_all']:.0f} %")
+    if "prop_frames_in_view" in rec:
+        v = list(rec["prop_frames_in_view"].values())
+        lines.append(f"prop in view {min(v)}-{max(v)} frames, hides {100 * rec['prop_hidden_share_all']:.0f} %")
     return tuple(lines)
 
 
