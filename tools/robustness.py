@@ -30,6 +30,7 @@ import json
 import re
 import shutil
 import sys
+import typing
 from pathlib import Path
 
 import h5py
@@ -41,8 +42,11 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 from fasttrack.config import load_config  # noqa: E402
 from fasttrack.evaluation.metrics import lost_frame  # noqa: E402
 from fasttrack.experiment.sweep import run_sweep  # noqa: E402
+from fasttrack.studio.settings import DegradeSettings  # noqa: E402
 
 LOST_MM, LOST_FRAMES = 200.0, 10
+#: the type of each studio.degrade field (Optional[...])
+DEGRADE_TYPES = typing.get_type_hints(DegradeSettings)
 UNITS = {"calib_rotation_deg": "calibration rotation error (deg per camera)",
          "calib_centre_mm": "calibration centre error (mm per camera)",
          "noise_sigma": "sensor noise sigma (grey levels)", "occluder_width_mm": "pillar width (mm)",
@@ -62,7 +66,10 @@ IMPLIED = {"occluder_width_mm": {"occluder": "pillar"}, "video_quality": {"video
 
 
 def level_value(text: str):
-    """A level from the command line: a float when it reads as one, else the word or path itself."""
+    """A level from the command line: a float when it reads as one, else the word or path itself
+    (``02_01``, a mocap take's stem, is a word: Python's float() would read it as 201)."""
+    if "_" in text:
+        return text
     try:
         return float(text)
     except ValueError:
@@ -138,6 +145,8 @@ def run_level(config: str, output: Path, field: str | None, level, runs: int | N
     over: dict = {"output": str(folder)}
     if field is not None:
         value = str(Path(level).resolve()) if field == "distractor" else level
+        if isinstance(value, float) and value.is_integer() and int in typing.get_args(DEGRADE_TYPES.get(field)):
+            value = int(value)                         # an integer field (video_quality)
         over["studio"] = {"degrade": {**IMPLIED.get(field, {}), **extra, field: value}}
         copy_priors(output / "clean", folder)
     if runs is not None:
@@ -181,7 +190,7 @@ def plot(study: dict, out_dir: Path) -> list[Path]:
                 ys.append(e.mean())
                 ss.append(e.std(ddof=1) if len(e) > 1 else 0.0)
                 lost.append(sum(x is not None for x in r["methods"][m]["lost"]))
-            line = ax.errorbar(xs, ys, yerr=ss, marker="o", capsize=3, label=m)
+            line = ax.errorbar(xs, ys, yerr=ss, marker="o", capsize=3, label=m, linestyle="none" if words else "-")
             for x, y, n in zip(xs, ys, lost):
                 if n:
                     ax.annotate(f"{n} lost", (x, y), textcoords="offset points", xytext=(4, 6), fontsize=8,
