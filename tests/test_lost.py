@@ -4,12 +4,12 @@ import shutil
 import h5py
 import numpy as np
 
-from fasttrack.body.model import body_from_lengths, rest_pose
+from fasttrack.body.model import DOF_INDEX, ROOT_YAW, body_from_lengths, rest_pose
 from fasttrack.config import load_config
 from fasttrack.experiment.runner import run_all
-from fasttrack.tracking.lost import LostMonitor, frame_ranges, monitor_settings, ranges_text
-from fasttrack.tracking.scoring import pose_likelihood
-from fasttrack.tracking.settings import LostSettings
+from fasttrack.tracking.lost import LostMonitor, frame_ranges, monitor_settings, ranges_text, restart_rows
+from fasttrack.tracking.scoring import PoseLikelihood, pose_likelihood
+from fasttrack.tracking.settings import DiffusionSettings, LostSettings
 from fasttrack.vision.camera import look_at
 from fasttrack.vision.naive import make_synthetic_observation
 from fasttrack.vision.settings import LikelihoodSettings
@@ -50,6 +50,9 @@ def test_monitor_signals_and_rule():
     d = _monitor(3, LostSettings(frames=2))                    # every weight zero is off even on the person
     assert [d.update(i, x, obs, True) for i in range(3)] == [False, True, False] and d.lost.all()
     assert ranges_text(frame_ranges(m.lost, 10)) == "12-15" and ranges_text(frame_ranges([1, 0, 1], 0)) == "0, 2"
+    before = m.coverage.copy()
+    assert m.on_person(x, obs) and not m.on_person(away, obs) and not m.on_person(far, obs)
+    np.testing.assert_array_equal(m.coverage, before)           # on_person records nothing
 
 
 def _lost(out, key):
@@ -106,3 +109,32 @@ def test_report_shows_the_search_start(tiny_run, tmp_path):
     import cv2
     sheet = cv2.imread(str(out / "start.png"))
     assert sheet.shape == (240, 640, 3) and sheet.std() > 10          # two 320×240 cameras side by side
+
+
+def test_restart_rows_carry_the_frames_before():
+    """The re-start's rows (frames t−1, t) come from a filter over the frames up to t, not the one-frame pose twice:
+    the CRBM left the person from that copied rest pose (docs/RESULTS.md §6, deliberately wrong starts)."""
+    T, v = 6, np.array([25.0, 0.0])
+    walk = np.tile(rest_pose(BODY), (T, 1))
+    walk[:, 0] = -100.0 + v[0] * np.arange(T)
+    swing = 0.6 * np.sin(0.5 * np.arange(T) - 1.0)
+    walk[:, DOF_INDEX["l_hip_y"]], walk[:, DOF_INDEX["r_hip_y"]] = -swing, swing
+    cams = CAMS + [look_at(f"C{i + 2}", p, (0, 0, 950), focal=700.0)
+                   for i, p in enumerate([(-3000, 0, 1800), (0, -3500, 1800)])]
+    obs = make_synthetic_observation(walk, BODY, cams, scale=0.25)
+    lik = PoseLikelihood(BODY, LikelihoodSettings())
+    pose = rest_pose(BODY)
+    pose[:2] = walk[-1, :2]                                    # the one-frame search's pose on frame t = 5
+    args = (obs, lik.bind, T - 1, 20, DiffusionSettings().std(), 3, 100)
+    rows = restart_rows(pose, *args, np.random.default_rng(0), velocity=v)
+    assert rows.shape == (2, 40) and np.all(np.isfinite(rows))
+    np.testing.assert_allclose(rows[1, :2] - rows[0, :2], v)  # oldest first, one travel step apart
+    assert np.linalg.norm(rows[1, :2] - walk[-1, :2]) < 150.0 and abs(rows[1, ROOT_YAW]) < 0.5
+    assert not np.allclose(rows[0, 6:], rows[1, 6:])           # the joints move between the rows
+    assert not np.allclose(rows[1, 6:], pose[6:])              # and are the filter's, not the rest pose's
+    one = np.repeat(pose[None], 2, axis=0)
+    one[0, :2] -= v
+    refused = restart_rows(pose, *args, np.random.default_rng(0), velocity=v, accept=lambda x: False)
+    np.testing.assert_array_equal(refused, one)                # refused (off the person): the one-frame rows
+    first = restart_rows(pose, obs, lik.bind, 0, 20, DiffusionSettings().std(), 3, 100, np.random.default_rng(0))
+    np.testing.assert_array_equal(first, np.repeat(pose[None], 2, axis=0))   # frame 0: nothing before it

@@ -31,8 +31,8 @@ from ..io import atomic_path
 from ..models.io import load_model
 from ..tracking.dynamics import BaselineDynamics
 from ..tracking.filters import make_filter, run_filter, weighted_counts
-from ..tracking.initial import decisive_travel, search_frame, search_start, travel_velocity
-from ..tracking.lost import LostMonitor, frame_ranges, monitor_settings, ranges_text, run_with_recovery
+from ..tracking.initial import decisive_travel, search_frame, search_start, travel_velocity, with_joint_prior
+from ..tracking.lost import LostMonitor, frame_ranges, monitor_settings, ranges_text, restart_rows, run_with_recovery
 from ..tracking.methods import MethodSpec
 from ..tracking.pose_files import INIT_FRAMES, initial_poses_from_file
 from ..tracking.prior_dynamics import PriorDynamics
@@ -188,10 +188,12 @@ def run_search(cfg, observations, body, start: int = 0, frames: int | None = Non
                         t.annealing.survival, t.annealing.shrink, start=start, n_frames=frames)
 
 
-def relocate_poses(cfg, observations, body, t: int) -> np.ndarray | None:
-    """Re-start poses (2, 40) for frame t (rows t−1, t): the one-frame search on frame t, its front/back
-    by the travel of the foreground over the ``search.frames`` frames up to t (none after it is read);
-    None when frame t has no foreground to search."""
+def relocate_poses(cfg, observations, body, t: int, accept=None) -> np.ndarray | None:
+    """Re-start poses (2, 40) for frame t (rows t−1, t) from frame t and the ``search.frames`` frames up to
+    it (none after it is read): the one-frame search on frame t, its front/back by the travel of the
+    foreground over those frames, then their joint angles and root line by
+    :func:`fasttrack.tracking.lost.restart_rows` (``accept(row of frame t) -> bool``: else the one-frame
+    search's pose twice); None when frame t has no foreground to search."""
     s = cfg.tracker.search
     z = float(body_rest_height(body))
     window = range(max(0, t - s.frames + 1), t + 1)
@@ -199,15 +201,16 @@ def relocate_poses(cfg, observations, body, t: int) -> np.ndarray | None:
     lik = PoseLikelihood(body, cfg.likelihood)
     obs = observations[t]
     rng = np.random.default_rng([int(cfg.seed), SEARCH_STREAM, int(t)])
+    an = cfg.tracker.annealing
     try:
-        res = search_frame(obs, body, lik.bind(obs), s, cfg.tracker.particles, rng, cfg.tracker.annealing.survival,
-                           cfg.tracker.annealing.shrink, travel=v, frames=len(window), where=f"frame {t}")
+        res = search_frame(obs, body, lik.bind(obs), s, cfg.tracker.particles, rng, an.survival, an.shrink,
+                           travel=v, frames=len(window), where=f"frame {t}")
     except InputError:                           # nothing to find on this frame: keep tracking
         return None
-    x = np.repeat(res.poses[-1:], 2, axis=0)
-    if decisive_travel(v, len(window), s.travel):
-        x[0, :2] -= v
-    return x
+    sigma = s.joint_prior
+    return restart_rows(res.poses[-1], observations, lambda o: with_joint_prior(lik.bind(o), sigma), t, s.frames,
+                        cfg.tracker.diffusion.std(), s.layers, cfg.tracker.particles, rng, an.survival, an.shrink,
+                        velocity=v if decisive_travel(v, len(window), s.travel) else None, accept=accept)
 
 
 def search_record(res, body) -> dict:
@@ -292,7 +295,9 @@ def track(cfg, method: MethodSpec, models: tuple, observations: StoredObservatio
             restarts[0] += 1
             monitor.reset()
             lost[0] = 0
-            return relocate_poses(cfg, observations, body, int(frames_idx[i]))
+            obs = current[0]
+            return relocate_poses(cfg, observations, body, int(frames_idx[i]),
+                                  accept=lambda x: monitor.on_person(x, obs))
         restarts = [0]
         res, restarted = run_with_recovery(filt, init_poses, cfg.tracker.particles, frames_to_track(), rng,
                                            on_frame, relocate)

@@ -12,10 +12,18 @@ Rule (``tracker.lost``): frame t is *off* when κ_t < ``coverage`` or o_t < ``ov
 weight was zero; the track is *lost* from the first of ``frames`` consecutive off frames, until the
 first frame that is not off. ESS alone says little here: a flat likelihood far from the body keeps
 ESS near P (issue 19: mean ESS 745 of 1000 for a CRBM 4 m off). With ``reinit`` the runner
-re-starts the filter at the frame the rule fires by the one-frame search (its travel over the
-``search.frames`` frames before; fasttrack.tracking.initial), at most ``max_reinit`` times a job;
-:func:`run_with_recovery` is :func:`fasttrack.tracking.filters.run_filter` with that re-start (the
-same numbers until the first one).
+re-starts the filter at the frame t the rule fires, from frame t and the ``search.frames`` frames
+before it (none after t is read), at most ``max_reinit`` times a job: the one-frame search on frame
+t (its front/back by the travel of the foreground over those frames; fasttrack.tracking.initial),
+then :func:`restart_rows`, the search's step 6 run backwards in time, gives the rows of frames t−1
+and t. :func:`run_with_recovery` is :func:`fasttrack.tracking.filters.run_filter` with that re-start
+(the same numbers until the first one).
+
+Why step 6 (docs/RESULTS.md §6, "Deliberately wrong starts"): re-started from the one-frame
+search's pose alone (a refined rest pose, legs together, both rows that pose with the root one
+travel step apart), the CRBM left the person at once — subject 02 re-started at frame 6, 78 mm
+there, 156–167 mm on the next frames — while from rows carrying a walking pose it went on at
+≈ 40 mm; the Baseline has no such jump (it adds noise to whatever pose it is given).
 """
 from __future__ import annotations
 
@@ -25,6 +33,7 @@ from typing import Callable, Iterable
 import numpy as np
 
 from .filters import FilterTrack
+from .initial import refine_over_frames, smooth_start
 
 
 class LostMonitor:
@@ -47,15 +56,25 @@ class LostMonitor:
         self.lost = np.zeros(T, dtype=bool)
         self.run = 0                           # consecutive off frames
 
-    def update(self, i: int, estimate, obs, degenerate: bool) -> bool:
-        """Record frame i; True when the rule fires at i (the ``frames``-th consecutive off frame)."""
+    def signals(self, estimate, obs) -> tuple[float, float, float]:
+        """(coverage, overlap, log-likelihood) of one pose (40,) on obs; NaN where the pose is invalid
+        or no camera has foreground. Nothing is recorded."""
         _, valid, e = self.score(np.asarray(estimate, dtype=np.float64)[None], obs)
         seen = np.asarray(obs.fg).reshape(len(obs.cameras), -1).any(axis=1)
-        if valid[0] and seen.any():
-            es, eb = e[0, seen, 0], e[0, seen, 1]
-            self.overlap[i] = float(np.mean(1.0 - es))
-            self.coverage[i] = float(np.mean(1.0 - (2.0 * eb - es)))
-            self.loglik[i] = float(-self.inv_s2 * np.sum(e[0] @ self.w))
+        if not (valid[0] and seen.any()):
+            return np.nan, np.nan, np.nan
+        es, eb = e[0, seen, 0], e[0, seen, 1]
+        return (float(np.mean(1.0 - (2.0 * eb - es))), float(np.mean(1.0 - es)),
+                float(-self.inv_s2 * np.sum(e[0] @ self.w)))
+
+    def on_person(self, estimate, obs) -> bool:
+        """True when a pose is not off by the rule's coverage and overlap (nothing recorded)."""
+        cov, ov, _ = self.signals(estimate, obs)
+        return bool(cov >= self.settings.coverage and ov >= self.settings.overlap)
+
+    def update(self, i: int, estimate, obs, degenerate: bool) -> bool:
+        """Record frame i; True when the rule fires at i (the ``frames``-th consecutive off frame)."""
+        self.coverage[i], self.overlap[i], self.loglik[i] = self.signals(estimate, obs)
         s = self.settings
         self.off[i] = bool(degenerate) or not (self.coverage[i] >= s.coverage and self.overlap[i] >= s.overlap)
         self.run = self.run + 1 if self.off[i] else 0
@@ -87,6 +106,37 @@ def frame_ranges(flags, offset: int = 0) -> list[tuple[int, int]]:
 def ranges_text(ranges) -> str:
     """"12-30, 55-99" (a single frame as "12")."""
     return ", ".join(f"{a}" if a == b else f"{a}-{b}" for a, b in ranges)
+
+
+def restart_rows(pose, observations, bind, t: int, frames: int, diffusion_std, layers: int, particles: int,
+                 rng, survival: float = 0.5, shrink: float = 0.5, velocity=None,
+                 accept: Callable | None = None) -> np.ndarray:
+    """Re-start rows (2, 40) for video frames t−1, t from ``pose`` (40,), the one-frame search's on frame t.
+
+    The window is frames t, t−1, …, max(0, t − ``frames`` + 1), time reversed: an annealed Baseline
+    filter (:func:`fasttrack.tracking.initial.refine_over_frames`, ``diffusion_std`` the tracker's σ)
+    starts at ``pose`` on frame t, runs back to the window's first frame and forward again to t; its
+    estimates of frames t and t−1 are the rows (oldest first), the root's (x, y) and yaw replaced by a
+    straight line over the window (:func:`fasttrack.tracking.initial.smooth_start`; the (x, y) slope
+    ``velocity`` (2,) mm per frame when given, the foreground's travel). A window of one frame gives
+    ``pose`` twice, the first row one ``velocity`` step behind; so do rows whose frame-t row
+    ``accept(row) -> bool`` refuses (the runner's: the row is on the person by the lost rule's
+    coverage and overlap, :meth:`LostMonitor.on_person`). ``bind(obs) -> loglik``.
+    """
+    x0 = np.asarray(pose, dtype=np.float64)
+    window = list(range(int(t), max(0, int(t) - int(frames) + 1) - 1, -1))
+    v = None if velocity is None else np.asarray(velocity, dtype=np.float64)
+    one = np.repeat(x0[None], 2, axis=0)
+    if v is not None:
+        one[0, :2] -= v
+    if len(window) < 2:
+        return one
+    est = refine_over_frames(x0, observations, bind, window, diffusion_std, layers, particles, rng,
+                             survival, shrink)
+    rows = np.ascontiguousarray(smooth_start(est, velocity=None if v is None else -v)[::-1])
+    if accept is not None and not accept(rows[-1]):
+        return one
+    return rows
 
 
 def run_with_recovery(filt, poses0, P: int, logliks: Iterable, rng, on_frame: Callable,
