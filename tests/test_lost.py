@@ -7,7 +7,8 @@ import numpy as np
 from fasttrack.body.model import DOF_INDEX, ROOT_YAW, body_from_lengths, rest_pose
 from fasttrack.config import load_config
 from fasttrack.experiment.runner import run_all
-from fasttrack.tracking.lost import LostMonitor, frame_ranges, monitor_settings, ranges_text, restart_rows
+from fasttrack.tracking.lost import (LostMonitor, TravelWindow, frame_ranges, monitor_settings, ranges_text,
+                                     restart_rows)
 from fasttrack.tracking.scoring import PoseLikelihood, pose_likelihood
 from fasttrack.tracking.settings import DiffusionSettings, LostSettings
 from fasttrack.vision.camera import look_at
@@ -53,6 +54,31 @@ def test_monitor_signals_and_rule():
     before = m.coverage.copy()
     assert m.on_person(x, obs) and not m.on_person(away, obs) and not m.on_person(far, obs)
     np.testing.assert_array_equal(m.coverage, before)           # on_person records nothing
+
+
+def test_facing_against_the_travel_is_off():
+    """A front/back flip keeps the body on the person (coverage and overlap high): the travel tells it."""
+    T, v = 6, np.array([30.0, 0.0])
+    walk = np.tile(rest_pose(BODY), (T, 1))
+    walk[:, 0] = -100.0 + v[0] * np.arange(T)
+    obs = make_synthetic_observation(walk, BODY, CAMS, scale=0.25)
+    tw = TravelWindow(obs, 20, float(walk[0, 2]), 100.0)
+    assert tw.velocity(3) is None and tw.velocity(4) is not None   # 90 mm so far: not decisive; 120 mm: decisive
+    np.testing.assert_allclose(tw.velocity(5), v, atol=0.3 * v[0])
+    still = TravelWindow(make_synthetic_observation(np.tile(walk[0], (T, 1)), BODY, CAMS, scale=0.25),
+                         20, float(walk[0, 2]), 100.0)
+    assert still.velocity(5) is None                           # standing: never decisive
+    assert TravelWindow(obs, 20, float(walk[0, 2]), 0.0).velocity(5) is None   # search.travel 0: off
+    m = _monitor(T, LostSettings(frames=2))
+    flipped = walk.copy()
+    flipped[:, ROOT_YAW] += np.pi
+    fired = [m.update(i, flipped[i], obs[i], False, tw.velocity(i)) for i in range(T)]
+    assert np.all(m.coverage > 0.8) and np.all(m.overlap > 0.8)
+    assert np.isnan(m.facing[:4]).all() and np.allclose(m.facing[4:], -1.0, atol=0.1)
+    assert m.off.tolist() == [False] * 4 + [True, True] and fired == [False] * 5 + [True]
+    ok = _monitor(T, LostSettings(frames=2))
+    assert not any(ok.update(i, walk[i], obs[i], False, tw.velocity(i)) for i in range(T)) and not ok.off.any()
+    assert np.allclose(ok.facing[4:], 1.0, atol=0.1)
 
 
 def _lost(out, key):

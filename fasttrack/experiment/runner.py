@@ -32,7 +32,8 @@ from ..models.io import load_model
 from ..tracking.dynamics import BaselineDynamics
 from ..tracking.filters import make_filter, run_filter, weighted_counts
 from ..tracking.initial import decisive_travel, search_frame, search_start, travel_velocity, with_joint_prior
-from ..tracking.lost import LostMonitor, frame_ranges, monitor_settings, ranges_text, restart_rows, run_with_recovery
+from ..tracking.lost import (LostMonitor, TravelWindow, frame_ranges, monitor_settings, ranges_text, restart_rows,
+                             run_with_recovery)
 from ..tracking.methods import MethodSpec
 from ..tracking.pose_files import INIT_FRAMES, initial_poses_from_file
 from ..tracking.prior_dynamics import PriorDynamics
@@ -260,6 +261,8 @@ def track(cfg, method: MethodSpec, models: tuple, observations: StoredObservatio
     mon_settings = monitor_settings(lk)
     monitor = LostMonitor(len(frames_idx), lambda x, o: pose_likelihood(x, body, o, mon_settings), rule,
                           (lk.silhouette, lk.bidirectional, lk.edge), lk.sigma)
+    travel = TravelWindow(observations, cfg.tracker.search.frames, float(body_rest_height(body)),
+                          cfg.tracker.search.travel)
     current = [None]
     t_start = time.perf_counter()
 
@@ -278,7 +281,7 @@ def track(cfg, method: MethodSpec, models: tuple, observations: StoredObservatio
             posterior[i] = weighted_counts(s.weighted.state["component"], s.weighted.weights.W, K)
         else:
             posterior[i, 0] = 1.0
-        fired = monitor.update(i, s.estimate, current[0], s.degenerate)
+        fired = monitor.update(i, s.estimate, current[0], s.degenerate, travel.velocity(int(frames_idx[i])))
         if progress is not None and (i % 10 == 0 or i == len(frames_idx) - 1):
             el = time.perf_counter() - t_start
             progress(i + 1, len(frames_idx), el)
@@ -307,6 +310,7 @@ def track(cfg, method: MethodSpec, models: tuple, observations: StoredObservatio
     return dict(frames=frames_idx[:n], estimates=res.estimates, ess=res.ess, posterior=posterior[:n],
                 degenerate=res.degenerate, no_foreground=no_fg[:n], lost=monitor.lost[:n], reinit=restarted[:n],
                 coverage=monitor.coverage[:n], overlap=monitor.overlap[:n], estimate_loglik=monitor.loglik[:n],
+                facing=monitor.facing[:n],
                 low_ess=res.ess < LOW_ESS_FRACTION * cfg.tracker.particles, init_poses=init_poses,
                 init=init_text, start=start, stopped=n < len(frames_idx), prior_tau=prior_tau), seconds
 
@@ -380,8 +384,8 @@ def lost_line(result: dict, rule) -> str:
         return ""
     off = int(fr[0])
     text = (f"lost at frames {ranges_text(frame_ranges(result['lost'], off))} (the estimate covered less than "
-            f"{rule.coverage:.0%} of the foreground or lay less than {rule.overlap:.0%} on it for {rule.frames} "
-            f"frames)")
+            f"{rule.coverage:.0%} of the foreground or lay less than {rule.overlap:.0%} on it, or faced against "
+            f"the foreground's travel, for {rule.frames} frames)")
     again = np.flatnonzero(result["reinit"])
     if again.size:
         text += "; re-initialised by search at frame" + ("s " if again.size > 1 else " ") + ", ".join(

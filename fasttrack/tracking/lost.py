@@ -6,10 +6,18 @@ camera c, P particles. Signals of frame t (:class:`LostMonitor`, from one likeli
 * coverage  κ_t = mean over cameras with foreground of |F ∧ S| / |F| = 1 − (2 E_bi − E_sil)
   (the share of the person the estimated body covers);
 * overlap   o_t = mean over those cameras of |S ∧ F| / |S| = 1 − E_sil (the share of the body on the person);
-* the log-likelihood of x̄_t under the tracker's likelihood settings, and whether every weight was zero.
+* the log-likelihood of x̄_t under the tracker's likelihood settings, and whether every weight was zero;
+* facing    φ_t = (cos ψ_t, sin ψ_t) · v_t / |v_t|, ψ_t the estimate's heading (``root_yaw``) and v_t
+  the travel of the foreground over the ``search.frames`` frames up to t (:class:`TravelWindow`,
+  the least-squares slope of the search's triangulated foreground point), where that travel is
+  decisive (|v_t|·(F−1) ≥ ``search.travel`` mm); NaN otherwise (standing, in place, too few frames).
 
 Rule (``tracker.lost``): frame t is *off* when κ_t < ``coverage`` or o_t < ``overlap`` or every
-weight was zero; the track is *lost* from the first of ``frames`` consecutive off frames, until the
+weight was zero, or φ_t < 0: the estimate faces against where the person goes (a front/back flip,
+which the silhouettes hardly show: a Baseline started facing backwards stayed on the person at
+≈ 270–300 mm with κ, o ≈ 0.8; docs/RESULTS.md §6). That is the search's assumption, a walking
+person faces where they go; ``search.travel: 0`` (the travel never decides) turns it off for both.
+The track is *lost* from the first of ``frames`` consecutive off frames, until the
 first frame that is not off. ESS alone says little here: a flat likelihood far from the body keeps
 ESS near P (issue 19: mean ESS 745 of 1000 for a CRBM 4 m off). With ``reinit`` the runner
 re-starts the filter at the frame t the rule fires, from frame t and the ``search.frames`` frames
@@ -32,8 +40,10 @@ from typing import Callable, Iterable
 
 import numpy as np
 
+from ..body.model import ROOT_YAW
+from ..errors import InputError
 from .filters import FilterTrack
-from .initial import refine_over_frames, smooth_start
+from .initial import decisive_travel, foreground_point, refine_over_frames, smooth_start
 
 
 class LostMonitor:
@@ -52,6 +62,7 @@ class LostMonitor:
         self.coverage = np.full(T, np.nan)
         self.overlap = np.full(T, np.nan)
         self.loglik = np.full(T, np.nan)
+        self.facing = np.full(T, np.nan)
         self.off = np.zeros(T, dtype=bool)
         self.lost = np.zeros(T, dtype=bool)
         self.run = 0                           # consecutive off frames
@@ -72,11 +83,17 @@ class LostMonitor:
         cov, ov, _ = self.signals(estimate, obs)
         return bool(cov >= self.settings.coverage and ov >= self.settings.overlap)
 
-    def update(self, i: int, estimate, obs, degenerate: bool) -> bool:
-        """Record frame i; True when the rule fires at i (the ``frames``-th consecutive off frame)."""
+    def update(self, i: int, estimate, obs, degenerate: bool, travel=None) -> bool:
+        """Record frame i; True when the rule fires at i (the ``frames``-th consecutive off frame).
+
+        ``travel`` (2,) mm per frame: the decisive travel of the foreground up to frame i, or None."""
         self.coverage[i], self.overlap[i], self.loglik[i] = self.signals(estimate, obs)
+        if travel is not None and np.linalg.norm(travel) > 0:
+            psi = float(np.asarray(estimate, dtype=np.float64)[ROOT_YAW])
+            self.facing[i] = float(np.dot([np.cos(psi), np.sin(psi)], travel) / np.linalg.norm(travel))
         s = self.settings
-        self.off[i] = bool(degenerate) or not (self.coverage[i] >= s.coverage and self.overlap[i] >= s.overlap)
+        self.off[i] = (bool(degenerate) or not (self.coverage[i] >= s.coverage and self.overlap[i] >= s.overlap)
+                       or bool(self.facing[i] < 0.0))
         self.run = self.run + 1 if self.off[i] else 0
         if self.run >= s.frames:
             self.lost[i - self.run + 1:i + 1] = True
@@ -85,6 +102,44 @@ class LostMonitor:
     def reset(self):
         """After a re-start: count off frames afresh."""
         self.run = 0
+
+
+class TravelWindow:
+    """The decisive travel v_t of the foreground over the ``frames`` frames up to t (facing, module docstring).
+
+    v_t is :func:`fasttrack.tracking.initial.travel_velocity` over max(0, t − frames + 1) .. t, the
+    foreground points kept per frame; ``z_plane`` the rest pelvis height (the one-camera fallback).
+    """
+
+    def __init__(self, observations, frames: int, z_plane: float, min_travel: float):
+        self.observations = observations
+        self.frames = int(frames)
+        self.z = float(z_plane)
+        self.min_travel = float(min_travel)
+        self.points: dict[int, np.ndarray | None] = {}
+
+    def point(self, t: int):
+        if t not in self.points:
+            obs = self.observations[t]
+            p = None
+            if obs.fg.any():
+                try:
+                    p = foreground_point(obs, self.z, f"frame {t}")[:2]
+                except InputError:
+                    p = None
+            self.points[t] = p
+        return self.points[t]
+
+    def velocity(self, t: int):
+        """v_t (2,) mm per frame where decisive, else None."""
+        window = range(max(0, int(t) - self.frames + 1), int(t) + 1)
+        ts = [u for u in window if self.point(u) is not None]
+        if len(ts) < 2:
+            return None
+        tt = np.asarray(ts, dtype=np.float64) - np.mean(ts)
+        P = np.array([self.point(u) for u in ts])
+        v = (tt @ (P - P.mean(axis=0))) / float(tt @ tt)
+        return v if decisive_travel(v, len(window), self.min_travel) else None
 
 
 def frame_ranges(flags, offset: int = 0) -> list[tuple[int, int]]:
