@@ -97,6 +97,8 @@ def score(truth_run, output, below: float = 80.0, hold: int = 10) -> dict:
         lost = [s["first_lost"] for s in v if s["first_lost"] is not None]
         print(f"{meth}: {_ms([s['mean'] for s in v])} mm over {len(v)} runs; lost detected in {len(lost)}/{len(v)}"
               + (f" (first at {', '.join(map(str, lost))})" if lost else "")
+              + (f"; re-started at {'; '.join(','.join(map(str, s['reinit'])) or '-' for s in v)}"
+                 if any(s["reinit"] for s in v) else "")
               + f"; recovered in {len(rec)}/{len(v)}"
               + (f" at {', '.join(str(s['recovered']) for s in rec)}, error after {_ms([s['after'] for s in rec])} mm"
                  if rec else ""))
