@@ -3,6 +3,7 @@ and the recovery of the tracks started from it, against the truth.
 
     python tools/wrong_start.py poses TRUTH_RUN OUT.npy [--shift MM] [--turn DEG] [--frames N]
     python tools/wrong_start.py score TRUTH_RUN OUTPUT [--below MM] [--hold N]
+    python tools/wrong_start.py table TRUTH_RUN OUTPUT... [--below MM] [--hold N]
 
 ``poses`` writes the first N (default 2, the rows a pose-file start reads) true poses of
 ``TRUTH_RUN/take`` with the root moved ``--shift`` mm to the walker's left (perpendicular to the
@@ -16,7 +17,9 @@ per (method, reinit) over the runs: the mean 15-marker error of the tracked fram
 first tracked frame, the frames the loss rule (``tracker.lost``) called lost, the re-starts, and the
 recovery: the first tracked frame t_r from which the error stays below ``--below`` mm (default 80)
 to the last tracked frame, over at least ``--hold`` frames (default 10; none otherwise), and the mean
-error over t_r .. last.
+error over t_r .. last. ``table`` prints the per-method summaries of several OUTPUTs as rows of a
+Markdown table (start = the stem of the config's ``tracker.init`` file, ``lost.reinit`` from its
+``config.yaml``).
 """
 from __future__ import annotations
 
@@ -105,6 +108,31 @@ def score(truth_run, output, below: float = 80.0, hold: int = 10) -> dict:
     return rows
 
 
+def _runs_text(values, fmt=str) -> str:
+    return ", ".join(fmt(v) if v is not None else "–" for v in values)
+
+
+def table(truth_run, outputs, below: float = 80.0, hold: int = 10) -> list[str]:
+    """Markdown rows | start | method | reinit | error | lost from | re-started at | recovered at | after | per OUTPUT."""
+    import yaml
+    lines = ["| start | method | `lost.reinit` | error (mm) | lost from (per run) | re-started at | "
+             f"recovered (< {below:.0f} mm to the end) at | error after recovery (mm) |",
+             "|---|---|---|---:|---|---|---|---:|"]
+    for out in outputs:
+        cfg = yaml.safe_load((Path(out) / "config.yaml").read_text())
+        start = Path(str(cfg["tracker"]["init"])).stem
+        reinit = "on" if cfg["tracker"].get("lost", {}).get("reinit") else "off"
+        for meth, v in score(truth_run, out, below, hold).items():
+            rec = [s["after"] for s in v if s["after"] is not None]
+            lines.append(f"| {start} | {meth} | {reinit} | {_ms([s['mean'] for s in v])} | "
+                         f"{_runs_text([s['first_lost'] for s in v])} | "
+                         f"{'; '.join(','.join(map(str, s['reinit'])) or '–' for s in v)} | "
+                         f"{len(rec)}/{len(v)}: {_runs_text([s['recovered'] for s in v])} | "
+                         f"{_ms(rec) if rec else '–'} |")
+    print("\n".join(lines))
+    return lines
+
+
 def main(argv) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     sub = ap.add_subparsers(dest="cmd", required=True)
@@ -119,7 +147,15 @@ def main(argv) -> int:
     b.add_argument("output")
     b.add_argument("--below", type=float, default=80.0)
     b.add_argument("--hold", type=int, default=10)
+    c = sub.add_parser("table")
+    c.add_argument("truth_run")
+    c.add_argument("outputs", nargs="+")
+    c.add_argument("--below", type=float, default=80.0)
+    c.add_argument("--hold", type=int, default=10)
     args = ap.parse_args(argv)
+    if args.cmd == "table":
+        table(args.truth_run, args.outputs, args.below, args.hold)
+        return 0
     if args.cmd == "poses":
         truth = load_take(Path(args.truth_run) / "take")
         x = wrong_poses(truth.poses, args.shift, args.turn, args.frames)
