@@ -173,10 +173,8 @@ def plot(study: dict, out_dir: Path) -> list[Path]:
             rows = sorted(((float(k), v) for k, v in levels.items()), key=lambda r: r[0])
         x0 = CLEAN_X.get(field, 0.0)
         if clean is not None:
-            rows = [(x0, clean)] + [r for r in rows if r[0] != x0]
+            rows = sorted([(x0, clean)] + [r for r in rows if r[0] != x0], key=lambda r: r[0])
         xkey, xlabel = MEASURED_X.get(field, (None, UNITS.get(field, field)))
-        if key != field:
-            xlabel += f"; {key[len(field) + 1:-1]}"
         fig, ax = plt.subplots(figsize=(5.2, 3.6))
         methods = sorted({m for _, r in rows for m in r["methods"]})
         for m in methods:
@@ -200,7 +198,7 @@ def plot(study: dict, out_dir: Path) -> list[Path]:
             ax.set_xlim(-0.5, len(ticks) - 0.5)
         ax.set_xlabel(xlabel)
         ax.set_ylabel("15-marker error (mm)")
-        ax.set_title(f"quickstart walk 07_01, 4 cameras: {field}", fontsize=10)
+        ax.set_title(f"quickstart walk 07_01, 4 cameras: {field}" + ("" if key == field else f"\n{key[len(field) + 1:-1]}"))
         ax.grid(alpha=0.3)
         ax.legend()
         fig.tight_layout()
