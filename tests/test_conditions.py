@@ -524,8 +524,10 @@ def test_a_prop_passes_between_the_camera_and_the_actor(tmp_path):
     lines = describe_lines(resolve(st), st, rec)
     assert any("prop barrel 300 mm 3 m/s" in x for x in lines)
     assert lines[-1] == f"prop in view 5-5 frames, hides {100 * share:.0f} %"
-    # a path through the actor, or a barrel shorter than it is wide: one line naming the key
+    # a path through the actor or an occluder, or a barrel shorter than it is wide: one line naming the key
     for bad, key in ((dataclasses.replace(deg, prop_start_mm=tuple(t[0, 0, :2]), prop_speed_mps=0.0), "prop_start_mm"),
+                     (dataclasses.replace(deg, occluder="pillar", occluder_distance_mm=263.0, occluder_width_mm=400.0),
+                      "prop_start_mm: the prop runs into the occluder"),
                      (dataclasses.replace(deg, prop_height_mm=200.0), "prop_height_mm")):
         with pytest.raises(InputError, match=key) as e:
             write_take(tmp_path / "bad", rig, dataclasses.replace(st, degrade=bad), solids, truth)

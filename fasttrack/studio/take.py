@@ -88,6 +88,9 @@ def write_take(out, rig: Rig, settings, solids: Solids, truth: Truth, progress=N
         check_prop_clear(prop, solids.bounds)
         if distractor is not None:
             check_prop_clear(prop, distractor.bounds, "distractor")
+        for name, lo, hi in studio.occluders:
+            check_prop_clear(prop, np.broadcast_to(np.stack([lo, hi]), (prop.n_frames, 1, 2, 3)),
+                             f"occluder in front of camera {name}")
     extras = [x for x in (distractor, prop) if x is not None]
     scene_solids = concat(solids, *extras) if extras else solids
     tracked = solids.n_solids if extras else None
