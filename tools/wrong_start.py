@@ -112,10 +112,15 @@ def _runs_text(values, fmt=str) -> str:
     return ", ".join(fmt(v) if v is not None else "–" for v in values)
 
 
+def _lost_text(v) -> str:
+    """"first (frames)" per run: the first lost frame and how many were lost; "–" where none."""
+    return ", ".join(f"{s['first_lost']} ({s['lost_frames']})" if s["first_lost"] is not None else "–" for s in v)
+
+
 def table(truth_run, outputs, below: float = 80.0, hold: int = 10) -> list[str]:
     """Markdown rows | start | method | reinit | error | lost from | re-started at | recovered at | after | per OUTPUT."""
     import yaml
-    lines = ["| start | method | `lost.reinit` | error (mm) | lost from (per run) | re-started at | "
+    lines = ["| start | method | `lost.reinit` | error (mm) | lost from (frames), per run | re-started at | "
              f"recovered (< {below:.0f} mm to the end) at | error after recovery (mm) |",
              "|---|---|---|---:|---|---|---|---:|"]
     for out in outputs:
@@ -125,7 +130,7 @@ def table(truth_run, outputs, below: float = 80.0, hold: int = 10) -> list[str]:
         for meth, v in score(truth_run, out, below, hold).items():
             rec = [s["after"] for s in v if s["after"] is not None]
             lines.append(f"| {start} | {meth} | {reinit} | {_ms([s['mean'] for s in v])} | "
-                         f"{_runs_text([s['first_lost'] for s in v])} | "
+                         f"{_lost_text(v)} | "
                          f"{'; '.join(','.join(map(str, s['reinit'])) or '–' for s in v)} | "
                          f"{len(rec)}/{len(v)}: {_runs_text([s['recovered'] for s in v])} | "
                          f"{_ms(rec) if rec else '–'} |")
