@@ -22,6 +22,8 @@ again. Per level it records, per method: the mean ± std over runs of the sequen
 effect in the take (calibration error in pixels, occluded share, PSNR) into ``<output>/study.json``.
 ``--plot DIR`` writes one PNG per studied series (``robustness_<series>.png``, brackets and commas
 replaced) from that file; a series whose levels are words is plotted against them as categories.
+Pillar widths run in front of several camera counts (``occluder_cameras``) also get
+``robustness_occluder_cameras.png``: the error against the number of cameras with a pillar.
 """
 from __future__ import annotations
 
@@ -206,7 +208,54 @@ def plot(study: dict, out_dir: Path) -> list[Path]:
         fig.savefig(p, dpi=110)
         plt.close(fig)
         written.append(p)
+    p = plot_blocked_views(study, out_dir, plt)
+    if p is not None:
+        written.append(p)
     return written
+
+
+def plot_blocked_views(study: dict, out_dir: Path, plt) -> Path | None:
+    """``robustness_occluder_cameras.png``: the error against the number of cameras with a pillar in front,
+    one curve per method and pillar width run with at least two counts (the series of ``occluder_width_mm``
+    with and without ``occluder_cameras``; 0 is the clean take). None when no width has two counts."""
+    by_width: dict[float, dict[int, dict]] = {}
+    for key, levels in study.get("fields", {}).items():
+        if base_field(key) != "occluder_width_mm":
+            continue
+        for k, r in levels.items():
+            cams = r["take"].get("occluder_cameras") or list(r["take"].get("occluded_share", {}))
+            by_width.setdefault(float(k), {})[len(cams)] = r
+    by_width = {w: v for w, v in by_width.items() if len(v) >= 2}
+    if not by_width:
+        return None
+    clean = study.get("clean")
+    fig, ax = plt.subplots(figsize=(5.2, 3.6))
+    methods = sorted({m for v in by_width.values() for r in v.values() for m in r["methods"]})
+    for w in sorted(by_width):
+        rows = sorted(by_width[w].items())
+        if clean is not None:
+            rows = [(0, clean)] + rows
+        for m in methods:
+            pts = [(n, np.array(r["methods"][m]["errors"]), sum(x is not None for x in r["methods"][m]["lost"]))
+                   for n, r in rows if m in r["methods"]]
+            line = ax.errorbar([n for n, _, _ in pts], [e.mean() for _, e, _ in pts],
+                               yerr=[e.std(ddof=1) if len(e) > 1 else 0.0 for _, e, _ in pts], marker="o", capsize=3,
+                               label=f"{m}, {w:g} mm")
+            for n, e, lost in pts:
+                if lost:
+                    ax.annotate(f"{lost} lost", (n, e.mean()), textcoords="offset points", xytext=(4, 6), fontsize=8,
+                                color=line[0].get_color())
+    ax.set_xlabel("cameras with a pillar in front (occluder_cameras)")
+    ax.set_ylabel("15-marker error (mm)")
+    ax.set_title("quickstart walk 07_01, 4 cameras: pillars")
+    ax.set_xticks(range(0, 1 + max(n for v in by_width.values() for n in v)))
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=8)
+    fig.tight_layout()
+    p = out_dir / "robustness_occluder_cameras.png"
+    fig.savefig(p, dpi=110)
+    plt.close(fig)
+    return p
 
 
 def main(argv=None) -> int:
