@@ -17,7 +17,8 @@ per (method, reinit) over the runs: the mean 15-marker error of the tracked fram
 first tracked frame, the frames the loss rule (``tracker.lost``) called lost, the re-starts, and the
 recovery: the first tracked frame t_r from which the error stays below ``--below`` mm (default 80)
 to the last tracked frame, over at least ``--hold`` frames (default 10; none otherwise), and the mean
-error over t_r .. last. ``table`` prints the per-method summaries of several OUTPUTs as rows of a
+error over t_r .. last; where the track was re-started, the mean error from the last re-start frame
+to the last. ``table`` prints the per-method summaries of several OUTPUTs as rows of a
 Markdown table (start = the stem of the config's ``tracker.init`` file, ``lost.reinit`` from its
 ``config.yaml``).
 """
@@ -76,7 +77,8 @@ def score_job(path, markers, below: float, hold: int = 10) -> dict:
                 lost=ranges_text(frame_ranges(lost, int(fr[0]))), lost_frames=int(lost.sum()),
                 first_lost=int(fr[np.flatnonzero(lost)[0]]) if lost.any() else None,
                 reinit=[int(t) for t in fr[np.flatnonzero(reinit)]],
-                recovered=None if r is None else int(fr[r]), after=None if r is None else float(e[r:].mean()))
+                recovered=None if r is None else int(fr[r]), after=None if r is None else float(e[r:].mean()),
+                after_restart=float(e[np.flatnonzero(reinit)[-1]:].mean()) if reinit.any() else None)
 
 
 def _ms(v) -> str:
@@ -118,22 +120,24 @@ def _lost_text(v) -> str:
 
 
 def table(truth_run, outputs, below: float = 80.0, hold: int = 10) -> list[str]:
-    """Markdown rows | start | method | reinit | error | lost from | re-started at | recovered at | after | per OUTPUT."""
+    """Markdown rows (start, method, reinit, error, lost from, re-started at, recovered at, error after it, error
+    from the re-start) per method of each OUTPUT."""
     import yaml
     lines = ["| start | method | `lost.reinit` | error (mm) | lost from (frames), per run | re-started at | "
-             f"recovered (< {below:.0f} mm to the end) at | error after recovery (mm) |",
-             "|---|---|---|---:|---|---|---|---:|"]
+             f"recovered (< {below:.0f} mm to the end) at | error after recovery (mm) | error from the re-start (mm) |",
+             "|---|---|---|---:|---|---|---|---:|---:|"]
     for out in outputs:
         cfg = yaml.safe_load((Path(out) / "config.yaml").read_text())
         start = Path(str(cfg["tracker"]["init"])).stem
         reinit = "on" if cfg["tracker"].get("lost", {}).get("reinit") else "off"
         for meth, v in score(truth_run, out, below, hold).items():
             rec = [s["after"] for s in v if s["after"] is not None]
+            rs = [s["after_restart"] for s in v if s["after_restart"] is not None]
             lines.append(f"| {start} | {meth} | {reinit} | {_ms([s['mean'] for s in v])} | "
                          f"{_lost_text(v)} | "
                          f"{'; '.join(','.join(map(str, s['reinit'])) or '–' for s in v)} | "
                          f"{len(rec)}/{len(v)}: {_runs_text([s['recovered'] for s in v])} | "
-                         f"{_ms(rec) if rec else '–'} |")
+                         f"{_ms(rec) if rec else '–'} | {_ms(rs) if rs else '–'} |")
     print("\n".join(lines))
     return lines
 
