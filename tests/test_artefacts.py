@@ -103,3 +103,32 @@ def test_a_damaged_job_file_is_run_again(run_folder):
     assert len(lines) == 1 and "cannot be read" in lines[0] and "running it again" in lines[0]
     runner.run_job(cfg, job, progress=lines.append)
     assert artefacts.job_is_current(cfg, job)
+
+
+def test_a_job_made_by_an_earlier_lost_rule_is_rerun_where_the_rule_decides(run_folder, monkeypatch):
+    """The lost rule's version is stamped into jobs that re-start (their estimates follow it); a job
+    without truth, whose lost frames are the only word on the track, is rerun when made by an
+    earlier rule; one with truth keeps its estimates and errors."""
+    import h5py
+    from fasttrack.tracking import lost
+    d = run_folder
+    _prepare(d)
+    cfg = load_config(d / "cache.yaml")
+    job = plan.plan_jobs(cfg)[0]
+    path = runner.run_job(cfg, job, progress=lambda text: None)
+    with h5py.File(path, "r") as f:
+        assert int(f.attrs["lost_rule"]) == lost.LOST_RULE and bool(f.attrs["has_truth"])
+    stamp_off = artefacts.job_stamp(cfg, job)
+    monkeypatch.setattr(artefacts, "LOST_RULE", lost.LOST_RULE + 1)
+    assert artefacts.job_stamp(cfg, job) == stamp_off                 # re-start off: not stamped
+    assert artefacts.job_is_current(cfg, job)                         # truth: the errors decide
+    on = load_config(d / "cache.yaml", {"tracker": {"lost": {"reinit": True}}})
+    s_new = artefacts.job_stamp(on, job)
+    monkeypatch.setattr(artefacts, "LOST_RULE", lost.LOST_RULE)
+    assert artefacts.job_stamp(on, job) != s_new != stamp_off
+    with h5py.File(path, "r+") as f:                                  # as if made without truth by rule 1
+        f.attrs["has_truth"] = False
+        f.attrs["lost_rule"] = 1
+    lines = []
+    assert not artefacts.job_is_current(cfg, job, lines.append)
+    assert len(lines) == 1 and "earlier rule" in lines[0]

@@ -63,8 +63,9 @@ class LostRow(NamedTuple):
 
 
 LOST_NOTE = ("Lost without ground truth: {frames} consecutive frames where the estimated body covered less than "
-             "{coverage:.0%} of the foreground or less than {overlap:.0%} of its silhouette lay on it, or every "
-             "weight was zero (tracker.lost).")
+             "{coverage:.0%} of the foreground or less than {overlap:.0%} of its silhouette lay on it, every "
+             "weight was zero, or it faced against the person's clear direction of travel (tracker.lost; "
+             "search.travel: 0 turns the last test off).")
 
 
 def lost_lines(rows: Sequence[LostRow], frames: int, coverage: float, overlap: float) -> list[str]:

@@ -49,6 +49,7 @@ from ..models.settings import ModelSettings
 from ..schema import settings_fields, to_dict
 from ..studio.take import load_take_folder, render_take
 from ..tracking.pose_files import initial_poses_from_file, read_pose_file
+from ..tracking.lost import LOST_RULE
 from ..tracking.methods import MethodSpec
 from ..vision.observe import write_observations
 from .digests import Digests, files_in, take_files
@@ -398,6 +399,8 @@ def job_stamp(cfg, job: Job) -> str:
         mf = model_settings(cfg, method)      # precision always; the other prediction options when set
         parts.append({k: getattr(mf, k) for k in PREDICTION_ONLY
                       if k == "precision" or getattr(mf, k) != PREDICTION_ONLY[k]})
+    if cfg.tracker.lost.reinit:
+        parts.append({"lost_rule": LOST_RULE})    # the re-starts change the estimates
     return stamp(*parts)
 
 
@@ -420,6 +423,10 @@ def job_is_current(cfg, job: Job, progress=None) -> bool:
     try:
         with h5py.File(path, "r") as f:
             if f.attrs.get("stamp") != job_stamp(cfg, job):
+                return False
+            if not f.attrs.get("has_truth", True) and int(f.attrs.get("lost_rule", 1)) != LOST_RULE:
+                # without truth the lost rule is the only word on the track: never report an old one
+                say(f"job {job.key}: its lost frames follow an earlier rule; running it again")
                 return False
             recorded = f.attrs.get("inputs")
     except (OSError, KeyError, ValueError) as e:

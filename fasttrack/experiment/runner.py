@@ -32,7 +32,7 @@ from ..models.io import load_model
 from ..tracking.dynamics import BaselineDynamics
 from ..tracking.filters import make_filter, run_filter, weighted_counts
 from ..tracking.initial import decisive_travel, search_frame, search_start, travel_velocity, with_joint_prior
-from ..tracking.lost import (LostMonitor, TravelWindow, frame_ranges, monitor_settings, ranges_text, restart_rows,
+from ..tracking.lost import (LOST_RULE, LostMonitor, TravelWindow, frame_ranges, monitor_settings, ranges_text, restart_rows,
                              run_with_recovery)
 from ..tracking.methods import MethodSpec
 from ..tracking.pose_files import INIT_FRAMES, initial_poses_from_file
@@ -363,7 +363,7 @@ def run_job(cfg, job: Job, threads: int = 0, progress=log) -> Path:
                        format=JOB_FORMAT, version=__version__, particles=cfg.tracker.particles,
                        stamp=job_stamp(cfg, job), has_truth=merr is not None, init=init_text,
                        config=dump_config(cfg), inputs=json.dumps(inputs, sort_keys=True), stopped=stopped,
-                       prior_tau=prior_tau)
+                       prior_tau=prior_tau, lost_rule=LOST_RULE)
     if merr is not None:
         progress(f"  {job.key}: mean error {merr.mean():.1f} mm, {seconds['total']:.1f} s")
     else:

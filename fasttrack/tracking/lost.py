@@ -45,6 +45,11 @@ from ..errors import InputError
 from .filters import FilterTrack
 from .initial import decisive_travel, foreground_point, refine_over_frames, smooth_start
 
+#: version of the rule and the re-start above, recorded in every job file (``lost_rule``) and stamped
+#: into jobs that re-start (their estimates follow it): 1 coverage / overlap / zero weights, one-frame
+#: re-start rows; 2 adds the facing signal and the step-6 re-start rows
+LOST_RULE = 2
+
 
 class LostMonitor:
     """Per-frame signals and the lost rule (module docstring) of one track of T frames.
