@@ -89,3 +89,60 @@ def test_wrong_start_moves_and_turns_the_start_and_finds_the_recovery():
     assert tool.recovery(e, 80.0) == 4 and tool.recovery(e, 80.0, hold=3) == 4
     assert tool.recovery(e, 80.0, hold=4) is None and tool.recovery(e, 30.0) is None
     assert tool.recovery(np.full(5, 10.0), 80.0, hold=5) == 0
+
+
+def _robustness_tool():
+    spec = importlib.util.spec_from_file_location("robustness_tool", TOOLS[0].parent / "robustness.py")
+    tool = importlib.util.module_from_spec(spec)
+    sys.modules["robustness_tool"] = tool
+    spec.loader.exec_module(tool)
+    return tool
+
+
+def test_robustness_sets_config_keys_and_copies_only_priors_of_the_same_stamp(tmp_path):
+    tool = _robustness_tool()
+    sets = {"data.fps": 30, "tracker.diffusion.position": 30.0}
+    assert tool.level_overrides("studio.fps", 30, {}, sets) == \
+        {"studio": {"fps": 30}, "data": {"fps": 30}, "tracker": {"diffusion": {"position": 30.0}}}
+    assert tool.level_overrides("studio.image_size", [320, 240], {"grey": True}, {}) == \
+        {"studio": {"image_size": [320, 240], "degrade": {"grey": True}}}
+    assert tool.level_overrides("noise_sigma", 10.0, {}, {"observe.scale": 1.0}) == \
+        {"studio": {"degrade": {"noise_sigma": 10.0}}, "observe": {"scale": 1.0}}
+    assert tool.folder_name("studio.image_size", [320, 240], {}) == "studio.image_size_320-240"
+    assert tool.series_key("studio.fps", sets) == "studio.fps[data.fps=30,tracker.diffusion.position=30.0]"
+    assert tool.level_name(30) == "30" and tool.level_name([160, 120]) == "160,120"
+    # the priors a level's config trains: the clean config's, another set once data.fps changes
+    from fasttrack.config import load_config
+    cfg = Path(__file__).resolve().parents[1] / "configs" / "robustness_walk.yaml"
+    clean = tool.prior_names(load_config(cfg))
+    assert len(clean) == 2 and tool.prior_names(load_config(cfg, {"studio": {"image_size": [320, 240]}})) == clean
+    assert tool.prior_names(load_config(cfg, {"data": {"fps": 30}})).isdisjoint(clean)
+    src, dst = tmp_path / "clean", tmp_path / "level"
+    (src / "models").mkdir(parents=True)
+    for n in ("a.h5", "a.h5.stamp", "b.h5", "b.h5.stamp"):
+        (src / "models" / n).write_text(n)
+    assert tool.copy_priors(src, dst, {"a.h5", "a.h5.stamp"}) == ["a.h5", "a.h5.stamp"]
+    assert sorted(p.name for p in (dst / "models").iterdir()) == ["a.h5", "a.h5.stamp"]
+    assert tool.copy_priors(src, tmp_path / "none", set()) == [] and not (tmp_path / "none").exists()
+
+
+def test_robustness_summary_records_the_rig_and_the_foreground(tmp_path):
+    tool = _robustness_tool()
+    with h5py.File(tmp_path / "results.h5", "w") as f:
+        g = f.create_group("job0")
+        g.attrs["method"] = "crbm"
+        g["errors"] = np.full(4, 20.0)
+    fg = np.zeros((2, 2, 6, 8), np.uint8)
+    fg[0, 0, :2, :3] = 1                       # 6 px, then 2 + 4 px: 12 px over 2 frames x 2 cameras
+    fg[1, 0, 0, :2] = 1
+    fg[1, 1, 1, :4] = 1
+    with h5py.File(tmp_path / "observations.h5", "w") as f:
+        f["fg"] = fg
+    (tmp_path / "take").mkdir()
+    (tmp_path / "take" / "rig.json").write_text(json.dumps(
+        {"fps": 30.0, "width": 16, "height": 12,
+         "take": {"frames": 2, "actor_pixels_mean_fraction": {"BW1": 0.25}}}))
+    t = tool.summarise(tmp_path)["take"]
+    assert t["camera_size"] == [16, 12] and t["fps"] == 30.0 and t["frames"] == 2
+    assert t["actor_px"] == {"BW1": 48.0}
+    assert t["foreground_px"] == 3.0 and t["observation_size"] == [8, 6]
