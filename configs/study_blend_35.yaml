@@ -72,6 +72,9 @@ methods:
   # departure: tau chosen on the training data (the runner-up component drawn with probability 0.01
   # at the median training history; fasttrack.models.energy.share_temperature)
   - {name: l2_share, dynamics: model, model: {components: 2, labelled: true}, tau_share: 0.01}
+  # departure: each component's statistics over its own share of the batch, and tau chosen on the
+  # training data for the sharper components it gives
+  - {name: l2_own_share, dynamics: model, model: {components: 2, labelled: true, component_norm: own}, tau_share: 0.01}
   - {name: l2_taylor, dynamics: model, model: {components: 2, labelled: true, recipe: taylor, epochs: 500}, gibbs_steps: 30}
   - {name: l2_fallback, dynamics: model, model: {components: 2, labelled: true}, fallback: 0.1}
   - {name: l2_noise_t100, dynamics: model, model: {components: 2, labelled: true, history_noise: 1.0}, tau: 100.0}

@@ -76,3 +76,6 @@ methods:
   # departure: tau chosen on the training data (the runner-up component drawn with probability 0.01
   # at the median training history; fasttrack.models.energy.share_temperature)
   - {name: l3_share, dynamics: model, model: {components: 3, labelled: true}, tau_share: 0.01}
+  # departure: each component's statistics over its own share of the batch, and tau chosen on the
+  # training data for the sharper components it gives
+  - {name: l3_own_share, dynamics: model, model: {components: 3, labelled: true, component_norm: own}, tau_share: 0.01}
