@@ -286,9 +286,10 @@ def _real_pipeline_config() -> Path:
 def test_workers_ignore_sigint_so_ctrl_c_while_they_start_prints_no_traceback(fake):
     """A terminal's Ctrl-C reaches the whole process group: the workers start with SIGINT ignored."""
     cfg, out = fake
+    before = signal.getsignal(signal.SIGINT)     # Python's handler; SIG_IGN when started in the background
     sweep.run_sweep(cfg, workers=2, jobs_only="*__s0", stream=io.StringIO())
     assert [bool(attrs(p)["sigint_ignored"]) for p in job_files(out).values()] == [True, True]
-    assert signal.getsignal(signal.SIGINT) is signal.default_int_handler     # this process: unchanged
+    assert signal.getsignal(signal.SIGINT) is before                          # this process: unchanged
     for p in job_files(out).values():
         p.unlink()
     code = ("import sys; import sweep_fake_runner; from fasttrack.experiment import sweep\n"
