@@ -2,6 +2,7 @@
 mixture's two best components at a history's chain start, and the temperature that draws the runner-up
 with the stated probability."""
 import dataclasses
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -90,3 +91,22 @@ def test_a_bad_tau_share_is_a_one_line_error(tmp_path, method, message):
     cfg.write_text(yaml.safe_dump({"name": "c", "output": str(tmp_path / "out"), "methods": [method]}))
     with pytest.raises(InputError, match=r"c\.yaml: methods.*" + message):
         load_config(cfg)
+
+
+def test_a_tau_share_track_records_and_reports_the_chosen_temperature(tmp_path):
+    """End to end on the tiny config: the job file keeps the τ the method chose, the one
+    :func:`training_temperature` gives for its prior, and report.md names it."""
+    import h5py
+    from fasttrack.experiment import artefacts
+    from fasttrack.models.io import load_model
+    cfg = load_config(TINY, {"output": str(tmp_path / "out"), "tracker": {"frames": 4},
+                             "evaluation": {"runs": 1},
+                             "methods": [{"name": "mix", "dynamics": "model", "model": {"components": 2},
+                                          "tau_share": 0.05}]})
+    report = runner.run_all(cfg)
+    method = plan.method_by_name(cfg, "mix")
+    want = runner.training_temperature(cfg, method, load_model(artefacts.method_models(cfg, method)[0]))
+    job = next((tmp_path / "out" / "jobs").glob("mix__*.h5"))
+    with h5py.File(job, "r") as f:
+        assert float(f.attrs["prior_tau"]) == pytest.approx(want, rel=1e-12)
+    assert f"mix τ {round(want, 1):g} (share 0.05)" in Path(report).read_text()

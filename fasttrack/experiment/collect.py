@@ -189,6 +189,12 @@ def collect(cfg, paths, progress=log, overlay: bool = True) -> Path:
     notes = [f"Take: {take_dir(cfg)} ({n_take} frames at {take.fps:g} fps; tracked frames "
              f"{int(frames[0])}..{int(frames[T - 1])}); {cfg.tracker.particles} particles; "
              f"filter {cfg.tracker.filter}.", "Speed (median over runs): " + "; ".join(timing)]
+    shares = {m.name: m.tau_share for m in cfg.methods if m.tau_share is not None}
+    chosen = sorted({(j["method"], round(float(j["prior_tau"]), 1)) for j in jobs
+                     if j["method"] in shares and "prior_tau" in j})
+    if chosen:
+        notes.append("Test temperature chosen on the training data (tau_share): " + "; ".join(
+            f"{m} τ {t:g} (share {shares[m]:g})" for m, t in chosen) + ".")
     inits = sorted({str(j["init"]) for j in jobs if "init" in j})
     if cfg.tracker.init != "truth" and inits:
         notes.insert(1, "Initial poses: " + "; ".join(inits) + ".")
