@@ -69,6 +69,10 @@ def test_facing_against_the_travel_is_off():
                          20, float(walk[0, 2]), 100.0)
     assert still.velocity(5) is None                           # standing: never decisive
     assert TravelWindow(obs, 20, float(walk[0, 2]), 0.0).velocity(5) is None   # search.travel 0: off
+    # below the facing speed (lost.facing_speed in mm per frame): stepping about, not walking
+    assert TravelWindow(obs, 20, float(walk[0, 2]), 100.0, min_speed=31.0).velocity(5) is None
+    np.testing.assert_allclose(TravelWindow(obs, 20, float(walk[0, 2]), 100.0, min_speed=25.0).velocity(5), v,
+                               atol=0.3 * v[0])
     m = _monitor(T, LostSettings(frames=2))
     flipped = walk.copy()
     flipped[:, ROOT_YAW] += np.pi
@@ -164,3 +168,18 @@ def test_restart_rows_carry_the_frames_before():
     np.testing.assert_array_equal(refused, one)                # refused (off the person): the one-frame rows
     first = restart_rows(pose, obs, lik.bind, 0, 20, DiffusionSettings().std(), 3, 100, np.random.default_rng(0))
     np.testing.assert_array_equal(first, np.repeat(pose[None], 2, axis=0))   # frame 0: nothing before it
+
+
+def test_runs_made_by_an_earlier_lost_rule_are_not_counted_and_say_so():
+    from fasttrack.experiment.collect import _lost_row
+    from fasttrack.evaluation.report import lost_lines
+    from fasttrack.tracking.lost import LOST_RULE
+    frames = np.arange(2, 8)
+    now = {"seed": 0, "frames": frames, "lost": np.array([0, 0, 1, 1, 0, 0], bool), "lost_rule": LOST_RULE}
+    old = {"seed": 1, "frames": frames, "lost": np.ones(6, bool), "lost_rule": LOST_RULE - 1}
+    row = _lost_row("crbm", [now, old])
+    assert (row.runs, row.runs_lost, row.lost_frames) == (2, 1, 2)
+    assert row.where == "seed 0: 4-5; seeds 1: made by an earlier lost rule, not counted (delete their job files to rerun)"
+    quiet = _lost_row("crbm", [dict(old, seed=3)])
+    assert quiet.runs_lost == 0 and "earlier lost rule" in quiet.where
+    assert any("earlier lost rule" in ln for ln in lost_lines([quiet], 5, 0.3, 0.3))

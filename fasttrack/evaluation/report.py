@@ -70,7 +70,7 @@ LOST_NOTE = ("Lost without ground truth: {frames} consecutive frames where the e
 
 def lost_lines(rows: Sequence[LostRow], frames: int, coverage: float, overlap: float) -> list[str]:
     """The "Lost and found" section: one row per method, when any run was lost (else no section)."""
-    if not any(r.runs_lost or r.reinit for r in rows):
+    if not any(r.runs_lost or r.reinit or r.where for r in rows):
         return []
     table = _table(["Method", "Runs", "Runs lost", "Lost frames", "Re-initialised", "Where"],
                    [[r.method, str(r.runs), str(r.runs_lost), str(r.lost_frames), str(r.reinit), r.where or "–"]

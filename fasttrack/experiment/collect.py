@@ -25,7 +25,7 @@ from ..evaluation.report import (HealthRow, LostRow, TrackSummary, health_lines,
                                  write_report)
 from ..io import atomic_path
 from ..models.io import load_model
-from ..tracking.lost import frame_ranges, ranges_text
+from ..tracking.lost import LOST_RULE, frame_ranges, ranges_text
 from ..vision.overlay import draw_pose, write_overlay_video
 from .artefacts import log, method_models, observations_path
 from .plan import method_by_name
@@ -88,11 +88,19 @@ def _health_row(name: str, runs: list[dict], particles: int) -> HealthRow:
 
 
 def _lost_row(name: str, runs: list[dict]) -> LostRow:
-    """Lost frames and re-starts of a method's runs (job files before tracker.lost: none)."""
-    lost = [np.asarray(j.get("lost", np.zeros(0, bool)), dtype=bool) for j in runs]
+    """Lost frames and re-starts of a method's runs (job files before tracker.lost: none). A run made by
+    an earlier lost rule (``lost_rule`` ≠ :data:`~fasttrack.tracking.lost.LOST_RULE`) is not counted,
+    and says so: its frames follow that rule, not today's."""
+    current = [int(j.get("lost_rule", 1)) == LOST_RULE for j in runs]
+    lost = [np.asarray(j.get("lost", np.zeros(0, bool)), dtype=bool) if ok else np.zeros(0, bool)
+            for j, ok in zip(runs, current)]
     again = [int(np.sum(j.get("reinit", 0))) for j in runs]
     where = "; ".join(f"seed {j['seed']}: {ranges_text(frame_ranges(f, int(j['frames'][0])))}"
                       for j, f in sorted(zip(runs, lost), key=lambda r: r[0]["seed"]) if f.any())
+    stale = sorted(int(j["seed"]) for j, ok in zip(runs, current) if not ok and "lost" in j)
+    if stale:
+        where = "; ".join(x for x in (where, f"seeds {', '.join(map(str, stale))}: made by an earlier lost rule, "
+                                             f"not counted (delete their job files to rerun)") if x)
     return LostRow(name, len(runs), sum(bool(f.any()) for f in lost), sum(int(f.sum()) for f in lost), sum(again),
                    where)
 

@@ -222,7 +222,8 @@ def search_record(res, body) -> dict:
 
 
 def track(cfg, method: MethodSpec, models: tuple, observations: StoredObservations, truth_poses: np.ndarray | None,
-          body, seed: int, frames: int | None = None, progress=None, init_poses: np.ndarray | None = None):
+          body, seed: int, frames: int | None = None, progress=None, init_poses: np.ndarray | None = None,
+          fps: float | None = None):
     """Track frames n0 … T−1 from the initial poses of frames 0 … n0−1.
 
     ``init_poses`` (n0, 40), or those of ``tracker.init`` (:func:`initial_poses`; by default the
@@ -261,8 +262,10 @@ def track(cfg, method: MethodSpec, models: tuple, observations: StoredObservatio
     mon_settings = monitor_settings(lk)
     monitor = LostMonitor(len(frames_idx), lambda x, o: pose_likelihood(x, body, o, mon_settings), rule,
                           (lk.silhouette, lk.bidirectional, lk.edge), lk.sigma)
+    # the facing test counts from walking speed (lost.facing_speed, m/s) in mm per frame of the take
+    min_speed = rule.facing_speed * 1000.0 / fps if fps else 0.0
     travel = TravelWindow(observations, cfg.tracker.search.frames, float(body_rest_height(body)),
-                          cfg.tracker.search.travel)
+                          cfg.tracker.search.travel, min_speed)
     current = [None]
     t_start = time.perf_counter()
 
@@ -335,7 +338,8 @@ def run_job(cfg, job: Job, threads: int = 0, progress=log) -> Path:
         def prog(done, total, el):
             progress(f"  {job.key}: frame {done}/{total}  {el / done * 1e3:.0f} ms/frame  "
                      f"eta {el / done * (total - done):.0f} s")
-        result, seconds = track(cfg, method, models, obs, take.poses, body, job.seed, cfg.tracker.frames, prog)
+        result, seconds = track(cfg, method, models, obs, take.poses, body, job.seed, cfg.tracker.frames, prog,
+                                fps=take.fps)
     finally:
         obs.close()
     est_markers = pose_markers(result["estimates"], body)

@@ -10,7 +10,8 @@ camera c, P particles. Signals of frame t (:class:`LostMonitor`, from one likeli
 * facing    φ_t = (cos ψ_t, sin ψ_t) · v_t / |v_t|, ψ_t the estimate's heading (``root_yaw``) and v_t
   the travel of the foreground over the ``search.frames`` frames up to t (:class:`TravelWindow`,
   the least-squares slope of the search's triangulated foreground point), where that travel is
-  decisive (|v_t|·(F−1) ≥ ``search.travel`` mm); NaN otherwise (standing, in place, too few frames).
+  decisive (|v_t|·(F−1) ≥ ``search.travel`` mm) and at least ``lost.facing_speed`` (0.5 m/s: walking
+  pace); NaN otherwise (standing, in place, stepping about, too few frames).
 
 Rule (``tracker.lost``): frame t is *off* when κ_t < ``coverage`` or o_t < ``overlap`` or every
 weight was zero, or φ_t < 0: the estimate faces against where the person goes (a front/back flip,
@@ -47,8 +48,10 @@ from .initial import decisive_travel, foreground_point, refine_over_frames, smoo
 
 #: version of the rule and the re-start above, recorded in every job file (``lost_rule``) and stamped
 #: into jobs that re-start (their estimates follow it): 1 coverage / overlap / zero weights, one-frame
-#: re-start rows; 2 adds the facing signal and the step-6 re-start rows
-LOST_RULE = 2
+#: re-start rows; 2 adds the facing signal and the step-6 re-start rows; 3 the facing signal only at
+#: walking speed (``lost.facing_speed``: at rule 2 a boxer stepping back was called lost in every
+#: track, truth-started ones included; docs/RESULTS.md §6)
+LOST_RULE = 3
 
 
 class LostMonitor:
@@ -113,14 +116,16 @@ class TravelWindow:
     """The decisive travel v_t of the foreground over the ``frames`` frames up to t (facing, module docstring).
 
     v_t is :func:`fasttrack.tracking.initial.travel_velocity` over max(0, t − frames + 1) .. t, the
-    foreground points kept per frame; ``z_plane`` the rest pelvis height (the one-camera fallback).
+    foreground points kept per frame; ``z_plane`` the rest pelvis height (the one-camera fallback);
+    ``min_speed`` (mm per frame) the least |v_t| that counts.
     """
 
-    def __init__(self, observations, frames: int, z_plane: float, min_travel: float):
+    def __init__(self, observations, frames: int, z_plane: float, min_travel: float, min_speed: float = 0.0):
         self.observations = observations
         self.frames = int(frames)
         self.z = float(z_plane)
         self.min_travel = float(min_travel)
+        self.min_speed = float(min_speed)          # mm per frame
         self.points: dict[int, np.ndarray | None] = {}
 
     def point(self, t: int):
@@ -144,7 +149,9 @@ class TravelWindow:
         tt = np.asarray(ts, dtype=np.float64) - np.mean(ts)
         P = np.array([self.point(u) for u in ts])
         v = (tt @ (P - P.mean(axis=0))) / float(tt @ tt)
-        return v if decisive_travel(v, len(window), self.min_travel) else None
+        if not decisive_travel(v, len(window), self.min_travel) or float(np.linalg.norm(v)) < self.min_speed:
+            return None
+        return v
 
 
 def frame_ranges(flags, offset: int = 0) -> list[tuple[int, int]]:

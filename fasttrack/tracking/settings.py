@@ -122,14 +122,20 @@ class LostSettings:
 
     A frame is off when the estimated body covers less than ``coverage`` of the foreground, or less
     than ``overlap`` of its silhouette lies on it, or every weight was zero; ``frames`` consecutive
-    off frames are a lost track. ``reinit``: re-start there by the one-frame search, at most
-    ``max_reinit`` times a job.
+    off frames are a lost track; a frame is also off when the estimate faces against the
+    foreground's travel, where that travel is decisive and at least ``facing_speed`` m/s (a walking
+    person faces where they go; a boxer stepping back at 0.2-0.3 m/s does not). ``reinit``: re-start
+    there by the one-frame search, at most ``max_reinit`` times a job.
     """
     coverage: float = bounded(0.3, ge=0, le=1, doc="least share of the foreground the estimate covers")
     overlap: float = bounded(0.3, ge=0, le=1, doc="least share of the estimate's silhouette on the foreground")
     frames: int = bounded(5, ge=1, doc="consecutive off frames that make a lost track")
     reinit: bool = False
     max_reinit: int = bounded(3, ge=0)
+    facing_speed: float = bounded(0.5, ge=0, doc="least foreground speed (m/s) for the facing test")
+
+    #: later additions, left out of artefact stamps at their defaults (fasttrack.experiment.artefacts)
+    STAMP_OMIT_AT_DEFAULT: ClassVar[tuple[str, ...]] = ("facing_speed",)
 
 
 @dataclass(frozen=True)
