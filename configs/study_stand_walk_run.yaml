@@ -76,6 +76,6 @@ methods:
   # at the median training history; fasttrack.models.energy.share_temperature)
   - {name: l3_share, dynamics: model, model: {components: 3, labelled: true}, tau_share: 0.01}
   # beyond the paper: each component's statistics over its own share of the batch (the stand
-  # component has 540 of the ~13k training windows)
+  # component has 534 of the 2,985 training windows)
   - {name: l3_own, dynamics: model, model: {components: 3, labelled: true, component_norm: own}}
   - {name: l3_own_t100, dynamics: model, model: {components: 3, labelled: true, component_norm: own}, tau: 100.0}
