@@ -444,16 +444,19 @@ def _blob_centroid(mask: np.ndarray) -> np.ndarray:
     return np.array([xs.mean(), ys.mean()])
 
 
+def _prop_scene(n: int = 5):
+    """(rig, its camera, n, root track, solids, truth) of the prop tests: one 160x120 camera, an actor walking n frames."""
+    rig = small_rig(("BW1",), 160, 120)
+    sk, t, solids = walker(n, start=(-600.0, -300.0))
+    return rig, rig.cameras[0], n, t, solids, demo_truth(n, t, sk)
+
+
 def test_a_moving_prop_is_foreground_moves_along_its_path_and_is_not_in_the_plates(tmp_path):
     import cv2
     from fasttrack.studio.conditions import prop_path, prop_solids
     from fasttrack.vision.background import BackgroundModel
     from fasttrack.vision.settings import ObserveSettings
-    rig = small_rig(("BW1",), 160, 120)
-    cam = rig.cameras[0]
-    n = 5
-    sk, t, solids = walker(n, start=(-600.0, -300.0))
-    truth = demo_truth(n, t, sk)
+    rig, cam, n, t, solids, truth = _prop_scene()
     # a ball 400 mm across rolling at 6 m/s (100 mm per frame at 60 fps) along -x, 1.2 m from the actor
     deg = DegradeSettings(prop="ball", prop_size_mm=400.0, prop_start_mm=(800.0, -1500.0), prop_speed_mps=6.0,
                           prop_heading_deg=180.0)
@@ -497,11 +500,7 @@ def test_a_moving_prop_is_foreground_moves_along_its_path_and_is_not_in_the_plat
 
 def test_a_prop_passes_between_the_camera_and_the_actor(tmp_path):
     from fasttrack.studio.take import describe_lines
-    rig = small_rig(("BW1",), 160, 120)
-    cam = rig.cameras[0]
-    n = 5
-    sk, t, solids = walker(n, start=(-600.0, -300.0))
-    truth = demo_truth(n, t, sk)
+    rig, cam, n, t, solids, truth = _prop_scene()
     # a barrel 300 mm across, 1.8 m tall, crossing the line from BW1 to the actor 900 mm in front of it at frame 2
     u = (cam.center[:2] - t[2, 0, :2]) / np.linalg.norm(cam.center[:2] - t[2, 0, :2])
     cross, side = t[2, 0, :2] + 900.0 * u, np.array([-u[1], u[0]])

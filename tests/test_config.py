@@ -107,6 +107,7 @@ def test_conditions_option_runs_the_config_under_a_preset_in_its_own_folder(tmp_
     (models / "abc.h5").write_bytes(b"prior")
     (models / "abc.h5.stamp").write_text("s1")
     (models / "def.h5").write_bytes(b"clean")
+    (models / ".abc.host.1.xyz.tmp.h5").write_bytes(b"half")           # a killed writer's temporary
     seeded = tmp_path / "runs" / "c_humaneva" / "models"
     seeded.mkdir(parents=True)
     (seeded / "def.h5").write_bytes(b"kept")
@@ -117,6 +118,7 @@ def test_conditions_option_runs_the_config_under_a_preset_in_its_own_folder(tmp_
     assert o == {"studio": {"conditions": "humaneva"}, "output": str((tmp_path / "runs" / "c_humaneva").resolve())}
     assert (seeded / "abc.h5").read_bytes() == b"prior" and (seeded / "abc.h5.stamp").read_text() == "s1"
     assert (seeded / "def.h5").read_bytes() == b"kept"
+    assert not (seeded / ".abc.host.1.xyz.tmp.h5").exists()
     c = load_config(cfg, o)
     assert c.studio.conditions == "humaneva" and c.output == (tmp_path / "runs" / "c_humaneva").resolve()
     # --output wins; nothing is copied there

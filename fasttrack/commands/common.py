@@ -1,6 +1,7 @@
 """Command-line options shared by the commands that take a config."""
 from __future__ import annotations
 
+import shutil
 from pathlib import Path
 
 
@@ -55,7 +56,6 @@ def conditions_output(config, preset: str) -> Path:
     from ..errors import InputError
     from ..io import atomic_path
     from ..schema import read_yaml
-    import shutil
     from ..studio.conditions import PRESETS
     if preset not in PRESETS:
         raise InputError(f"--conditions {preset!r}: not a capture-conditions preset; use one of {', '.join(PRESETS)}")
@@ -69,7 +69,8 @@ def conditions_output(config, preset: str) -> Path:
         (out / "models").mkdir(parents=True, exist_ok=True)
         for f in sorted(src.iterdir()):
             dst = out / "models" / f.name
-            if f.is_file() and not dst.exists() and not f.name.endswith(".tmp"):
+            # a name starting with "." is an atomic_path temporary (fasttrack.io.temporary_prefix)
+            if f.is_file() and not dst.exists() and not f.name.startswith("."):
                 with atomic_path(dst) as tmp:
                     shutil.copyfile(f, tmp)
     return out

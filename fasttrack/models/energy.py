@@ -104,10 +104,9 @@ def component_gaps(params: Params, hist) -> np.ndarray:
     energy is than the runner-up's at the start of a prediction's Gibbs chain, x_p = the newest frame
     of the history h_p (``hist[:, :D]``). Needs K ≥ 2 components."""
     hist = np.asarray(hist, dtype=np.float64)
-    D = params.W.shape[1]
     if params.W.shape[0] < 2:
         raise ValueError("component_gaps: a single CRBM has no runner-up component")
-    F = np.sort(free_energy(params, hist[:, :D], hist), axis=1)
+    F = np.sort(free_energy(params, hist[:, :params.D], hist), axis=1)
     return F[:, 1] - F[:, 0]
 
 
