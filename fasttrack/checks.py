@@ -308,7 +308,8 @@ def check_job_files(paths) -> None:
 
 #: model settings that may change between a checkpoint and ``train --resume``: how long, how often
 #: to checkpoint, and how a trained prior is used (not how it learns)
-RESUMABLE_CHANGES = ("epochs", "checkpoint_every", "precision", "start_noise", "final_mean_field")
+RESUMABLE_CHANGES = ("epochs", "checkpoint_every", "precision", "start_noise", "final_mean_field",
+                     "component_draw")
 
 
 def checkpoint_changes(ck_model, settings, cfg) -> list[str]:

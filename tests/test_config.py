@@ -23,6 +23,7 @@ def write(tmp_path, text, name="x.yaml"):
     ("tracker:\n  filter: anealed\n", "tracker.filter: 'anealed' is not allowed; expected one of 'sir', 'annealed' "
                                       "(did you mean 'annealed'?)"),
     ("model:\n  hidden: 1.5\n", "model.hidden: expected an integer, got 1.5"),
+    ("model:\n  component_draw: each\n", "model.component_draw: 'each' is not allowed; expected one of 'step', 'once'"),
     ("tracker: 3\n", "tracker: expected a mapping, got 3"),
     ("data:\n  train: [{label: walk}]\n", "data.train[0].file: required key is missing (a path)"),
     ("bogus: 1\n", "bogus: unknown key"),

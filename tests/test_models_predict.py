@@ -164,7 +164,7 @@ def test_predict_kernel_does_not_depend_on_the_block_partition(precision):
     for nblk in (1, 3, P):
         x, comp = np.empty((P, 5), dt), np.empty(P, np.int64)
         predict_kernel(hist[:, :5].astype(dt), hA, hB, p.C, p.Dh.reshape(-1), W, Wt, kn.concat_weights(W), keys, 8,
-                       1.0, False, nblk, x, comp)
+                       1.0, False, False, nblk, x, comp)
         outs.append((x, comp))
     for x, comp in outs[1:]:
         assert np.array_equal(x, outs[0][0]) and np.array_equal(comp, outs[0][1])
@@ -242,6 +242,62 @@ def test_model_settings_carry_the_genmix_options():
     b = predict_keys(p, hist, 5, 1.0, keys, "float64", 0.3, True)
     np.testing.assert_array_equal(a[0], b[0])
     np.testing.assert_array_equal(a[1], b[1])
+
+
+# ----------------------------------------------------------------------------------------------
+# component_draw: once (the component drawn at the first step and held)
+# ----------------------------------------------------------------------------------------------
+
+@pytest.mark.parametrize("K,D,H,N", [(1, 3, 6, 1), (3, 4, 9, 1), (4, 5, 7, 2)])
+@pytest.mark.parametrize("final_mf", [False, True])
+def test_component_held_matches_reference(K, D, H, N, final_mf):
+    """component_draw "once": kernel == NumPy reference on the same numbers, at 1 and 2 threads."""
+    p, rng = random_model(K, D, H, N, seed=41)
+    P, G = 53, 9
+    hist = rng.normal(size=(P, N * D))
+    keys = rng.integers(0, 2 ** 64, size=P, dtype=np.uint64)
+    uq, uh = kn.step_uniforms(keys, G, H)
+    x_ref, k_ref = naive.predict(p, hist, G, 2.0, uq, uh, final_mean_field=final_mf, component_draw="once")
+    before = numba.get_num_threads()
+    try:
+        for t in (1, TWO):
+            numba.set_num_threads(t)
+            x, k = predict_keys(p, hist, G, 2.0, keys, "float64", 0.0, final_mf, "once")
+            assert np.array_equal(k, k_ref)
+            np.testing.assert_allclose(x, x_ref, rtol=1e-12, atol=1e-12)
+    finally:
+        numba.set_num_threads(before)
+
+
+def test_component_held_is_the_first_draw():
+    """The held component is the one a one-step prediction draws on the same keys; drawn at every step,
+    the components of a longer chain differ from it; for K = 1 both draws give the same samples."""
+    p, rng = random_model(3, 4, 9, 1, seed=43, scale=0.3)
+    P = 400
+    hist = rng.normal(size=(P, 4))
+    keys = rng.integers(0, 2 ** 64, size=P, dtype=np.uint64)
+    _, k1 = predict_keys(p, hist, 1, 4.0, keys, "float64")
+    _, k_once = predict_keys(p, hist, 12, 4.0, keys, "float64", 0.0, False, "once")
+    _, k_step = predict_keys(p, hist, 12, 4.0, keys, "float64", 0.0, False, "step")
+    assert np.array_equal(k_once, k1)
+    assert np.mean(k_step != k1) > 0.05
+    q, _ = random_model(1, 4, 9, 1, seed=44)
+    a = predict_keys(q, hist, 6, 1.0, keys, "float64", 0.0, False, "once")
+    b = predict_keys(q, hist, 6, 1.0, keys, "float64", 0.0, False, "step")
+    np.testing.assert_array_equal(a[0], b[0])
+
+
+def test_model_settings_carry_the_component_draw():
+    p, rng = random_model(3, 8, 9, 1, seed=45)
+    hist = rng.normal(size=(21, 8))
+    m = MotionModel(p, settings=ModelSettings(components=3, hidden=9, gibbs_steps=5, precision="float64",
+                                              component_draw="once"))
+    a = m.predict(hist, rng=np.random.default_rng(4))
+    keys = np.random.default_rng(4).integers(0, 2 ** 64, size=21, dtype=np.uint64)
+    b = predict_keys(p, hist, 5, 1.0, keys, "float64", 0.0, False, "once")
+    np.testing.assert_array_equal(a[0], b[0])
+    with pytest.raises(InputError, match="component_draw must be one of step, once"):
+        predict_keys(p, hist, 5, 1.0, keys, "float64", 0.0, False, "sometimes")
 
 
 def test_predict_rejects_negative_start_noise():

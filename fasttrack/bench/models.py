@@ -86,6 +86,20 @@ def _predict_times(K, repeats, P, G, rng):
     return out
 
 
+def _held_times(K, repeats, P, G, rng):
+    """float32 prediction with the component drawn at every step and once (held), interleaved."""
+    p = _model(K, 1, rng, scale=0.1)
+    hist = rng.standard_normal((P, D))
+    keys = rng.integers(0, 2 ** 64, size=P, dtype=np.uint64)
+    out = {}
+    for draw in ("step", "once"):
+        def call(draw=draw):
+            return predict_keys(p, hist, G, 1.0, keys, "float32", 0.0, False, draw)
+        out[draw] = median_seconds(call, max(repeats, 1))
+        out[draw + "_cpu1"] = cpu_one_thread(call, repeats)
+    return out
+
+
 def run(args) -> None:
     repeats = int(getattr(args, "repeats", 5) or 5)
     quick = bool(getattr(args, "quick", False))
@@ -115,4 +129,10 @@ def run(args) -> None:
               f"{t['float32_cpu1'] * 1e3:>11.1f} {t['naive'] * 1e3:>8.0f} {t['naive'] / t['float64']:>10.0f} "
               f"{t['naive'] / t['float32']:>10.0f} {t['float64'] / t['float32']:>8.2f} {t['same']:>6.3f} "
               f"{t['dx_same']:>10.1e} {t['dx_all']:>9.2g}", flush=True)
+    print(f"\n## the same, K=10, float32, the component drawn at every step (the default) / once and held "
+          f"(model.component_draw: once, an option): ms/frame, 1T cpu, and the ratio")
+    print(f"{'K':>3} {'step':>9} {'once':>9} {'step 1T cpu':>12} {'once 1T cpu':>12} {'step/once':>10}")
+    t = _held_times(10, repeats, P, G, rng)
+    print(f"{10:>3} {t['step'] * 1e3:>9.1f} {t['once'] * 1e3:>9.1f} {t['step_cpu1'] * 1e3:>12.1f} "
+          f"{t['once_cpu1'] * 1e3:>12.1f} {t['step'] / t['once']:>10.2f}", flush=True)
     print(f"\n# load average {os.getloadavg()[0]:.1f}; {threading_line()}")

@@ -204,7 +204,7 @@ def unreadable_observations(path: Path) -> str | None:
 
 #: model settings that change how a trained prior is used (prediction), not how it is trained: a
 #: prior's stamp holds them at these values (their former defaults, so priors trained before stay current)
-PREDICTION_ONLY = {"precision": "float64", "start_noise": 0.0, "final_mean_field": False}
+PREDICTION_ONLY = {"precision": "float64", "start_noise": 0.0, "final_mean_field": False, "component_draw": "step"}
 
 
 def training_stamp(cfg, ms) -> str:

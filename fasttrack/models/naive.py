@@ -126,9 +126,11 @@ def momentum_update(params: Params, velocity: Params, grads: Params, n: int, lr:
 # prediction
 # ----------------------------------------------------------------------------------------------
 
-def predict(params: Params, hist, G: int, tau: float, Uq, Uh, x0=None, final_mean_field: bool = False):
+def predict(params: Params, hist, G: int, tau: float, Uq, Uh, x0=None, final_mean_field: bool = False,
+            component_draw: str = "step"):
     """G alternations from x = x0 (default h[:D]) for every particle: (x (P,D), k (P,)); Uq (P,G),
-    Uh (P,G,H). ``final_mean_field``: the last step sets x = ĉ_k + W_k σ(a_k) (no hidden sample)."""
+    Uh (P,G,H). ``final_mean_field``: the last step sets x = ĉ_k + W_k σ(a_k) (no hidden sample).
+    ``component_draw``: "step" draws k at every step from Uq[p, g]; "once" only at g = 0, then holds it."""
     P = hist.shape[0]
     D, K = params.D, params.K
     xs = np.empty((P, D))
@@ -138,7 +140,7 @@ def predict(params: Params, hist, G: int, tau: float, Uq, Uh, x0=None, final_mea
         x = (hist[p, :D] if x0 is None else x0[p]).copy()
         k = 0
         for g in range(G):
-            if K > 1:
+            if K > 1 and (g == 0 or component_draw == "step"):
                 k = draw_component(_free_energies(params, x, chat, dhat), tau, Uq[p, g])
             prob = _sigmoid(x @ params.W[k] + dhat[k])
             if final_mean_field and g == G - 1:

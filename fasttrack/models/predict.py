@@ -5,7 +5,8 @@ x_p ~ p(x | h_p) approximately by G alternating Gibbs steps started at x = x_{t�
 (paper §3.1 and §4.1)::
 
     x = x_{t−1} + s·ε,  ε ~ N(0, I)           (start noise s; Taylor's genmix: 0.01; default 0)
-    repeat G times:   k ~ p(q | x, h) at τ      (skipped for K = 1)
+    repeat G times:   k ~ p(q | x, h) at τ      (skipped for K = 1; with ``component_draw: once``
+                                                 only at the first step, then held)
                       z ~ p_k(z | x, h)
                       x = ĉ_k + W_k z           (mean field, as in learning)
     optionally, once: x = ĉ_k + W_k σ(a_k)      (final mean-field pass with the hidden
@@ -53,12 +54,14 @@ def start_noise(keys, D: int) -> np.ndarray:
 
 
 @pjit
-def _predict_kernel(x0, hA, hB, C, Dh, W, Wt, Wc, keys, G, tau, final_mf, nblk, x_out, comp_out):
+def _predict_kernel(x0, hA, hB, C, Dh, W, Wt, Wc, keys, G, tau, final_mf, hold, nblk, x_out, comp_out):
     """G Gibbs alternations for every particle, in nblk = kn.n_blocks(P) blocks (parallel over blocks;
     a block writes only its own rows, and a particle's numbers depend on its key alone, so any nblk
     gives the same result). hA, hB (float64) from kn.history_products, C (K, D) and Dh flattened
     (K·H,) float64; x0, W, Wt = W_kᵀ (K, H, D), Wc = kn.concat_weights(W) and x_out in the kernel's dtype.
-    ``final_mf``: the last step's visible mean uses the hidden probabilities instead of the sample."""
+    ``final_mf``: the last step's visible mean uses the hidden probabilities instead of the sample.
+    ``hold``: the component drawn at the first step is kept for the other G − 1 (their component
+    uniforms are left unused), so those steps compute only that component's hidden input."""
     P = x0.shape[0]
     K, D, H = W.shape
     NB = (P + nblk - 1) // nblk
@@ -74,6 +77,7 @@ def _predict_kernel(x0, hA, hB, C, Dh, W, Wt, Wc, keys, G, tau, final_mf, nblk, 
         idx = np.empty(H, np.int32)
         prob = np.empty(H, W.dtype)
         ks = np.empty(NB, np.int64)
+        held = np.full(NB, -1, np.int64)
         xs = x_out[p0:p0 + nb]
         kb = keys[p0:p0 + nb]
         kn.history_block(hA, hB, C, Dh, p0, nb, ch, dh)
@@ -82,7 +86,10 @@ def _predict_kernel(x0, hA, hB, C, Dh, W, Wt, Wc, keys, G, tau, final_mf, nblk, 
                 xs[q, i] = x0[p0 + q, i]
         for g in range(G):
             c = g * (H + 1)
-            kn.block_components(xs, nb, ch, dh, W, Wc, a, e, F, tau, kb, c, free, ks)
+            kn.block_components(xs, nb, ch, dh, W, Wc, a, e, F, tau, kb, c, held if hold and g > 0 else free, ks)
+            if hold and g == 0:
+                for q in range(nb):
+                    held[q] = ks[q]
             last_mf = final_mf and g == G - 1
             for q in range(nb):
                 k = ks[q]
@@ -110,6 +117,9 @@ def _probability_mean(chat_k, Wt_k, prob, x):
 
 
 PRECISIONS = ("float64", "float32")
+#: ``model.component_draw``: the component drawn at every Gibbs step (Taylor's genmix, the paper) or once,
+#: at the first step, and held (an option: K-fold less work per step for an imCRBM; the module docstring)
+COMPONENT_DRAWS = ("step", "once")
 
 
 def _kernel_arrays(model, precision: str):
@@ -122,10 +132,13 @@ def _kernel_arrays(model, precision: str):
 
 
 def predict_keys(model, hist_z, G: int, tau: float, keys, precision: str = "float64",
-                 start_noise_std: float = 0.0, final_mean_field: bool = False):
+                 start_noise_std: float = 0.0, final_mean_field: bool = False, component_draw: str = "step"):
     """:func:`predict` with explicit per-particle keys (uint64, (P,)) instead of a generator."""
     if precision not in PRECISIONS:
         raise InputError(f"predict: precision must be one of {', '.join(PRECISIONS)}, got {precision!r}")
+    if component_draw not in COMPONENT_DRAWS:
+        raise InputError(f"predict: component_draw must be one of {', '.join(COMPONENT_DRAWS)}, "
+                         f"got {component_draw!r}")
     params, W, Wt, Wc = _kernel_arrays(model, precision)
     h = np.ascontiguousarray(hist_z, dtype=np.float64)
     if h.ndim != 2 or h.shape[1] != params.order * params.D:
@@ -155,7 +168,7 @@ def predict_keys(model, hist_z, G: int, tau: float, keys, precision: str = "floa
             hA, hB = kn.history_products(params, h, reuse=True)     # float64 GEMMs (ĉ, d̂ in the kernel)
         with schedule(SCHEDULE_BLOCKS):
             _predict_kernel(x0, hA, hB, params.C, params.Dh.reshape(-1), W, Wt, Wc, keys, int(G), float(tau),
-                            bool(final_mean_field), kn.n_blocks(P), x, comp)
+                            bool(final_mean_field), component_draw == "once", kn.n_blocks(P), x, comp)
     return x.astype(np.float64, copy=False), comp
 
 
@@ -167,8 +180,9 @@ def predict(model, hist_z, G: int, tau: float, rng: np.random.Generator, precisi
     particle. ``precision`` of the kernel: ``float64`` (matches :func:`fasttrack.models.naive.predict`
     to rounding) or ``float32`` (decisions agree with float64 except where a uniform falls within
     ~1e-6 of its probability); default the model's ``settings.precision``, float64 for bare Params.
-    The start noise and the final mean-field pass are the model's ``settings.start_noise`` and
-    ``settings.final_mean_field`` (off for bare Params).
+    The start noise, the final mean-field pass and the component draw are the model's
+    ``settings.start_noise``, ``settings.final_mean_field`` and ``settings.component_draw`` (off /
+    every step for bare Params).
     """
     bare = isinstance(model, Params)
     if precision is None:
@@ -178,7 +192,7 @@ def predict(model, hist_z, G: int, tau: float, rng: np.random.Generator, precisi
     if bare:
         return predict_keys(model, hist_z, G, tau, keys, precision)
     return predict_keys(model, hist_z, G, tau, keys, precision, model.settings.start_noise,
-                        model.settings.final_mean_field)
+                        model.settings.final_mean_field, model.settings.component_draw)
 
 
 def generate(model, seed_hist_z, T: int, G: int, tau: float, rng: np.random.Generator,

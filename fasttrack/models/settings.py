@@ -29,6 +29,12 @@ negative phase still samples it); otherwise it is sampled in both phases (imCRBM
 the G alternations of a prediction (paper: 100). The tracker has its own ``tracker.gibbs_steps``
 and ``tracker.tau``; these two are the defaults of ``fasttrack generate`` and ``MotionModel.predict``.
 
+``component_draw``: ``step`` (default, the paper's and genmix's Gibbs sampler: k ~ p(q | x, h) at
+every one of the G steps) or ``once`` (an option: k drawn at the first step, from the chain's start,
+and held; the other G − 1 steps then need one component's hidden input instead of K, so an
+imCRBM-10's prediction costs about a CRBM's; a different sampler, its tracking cost measured in
+README, Speed). For K = 1 the two are the same.
+
 ``precision``: the dtype of the prediction kernel. ``float32`` (default) halves the memory traffic
 of the visible–hidden products: 1.8–1.9× faster than ``float64`` with 2 threads, 1.4–1.7× on one
 (``fasttrack bench models``); on the same random numbers its samples differ from float64 ones by
@@ -107,10 +113,14 @@ class ModelSettings:
     precision: Literal["float64", "float32"] = "float32"
     start_noise: float = bounded(0.0, ge=0, doc="std of the noise on x_{t-1} that starts the chain (genmix: 0.01)")
     final_mean_field: bool = False
+    #: "step": the component drawn at every Gibbs step (genmix, the paper); "once": drawn at the first
+    #: step and held for the other G − 1 (an option, fasttrack.models.predict: an imCRBM's steps then
+    #: cost a CRBM's)
+    component_draw: Literal["step", "once"] = "step"
 
     #: later additions, left out of artefact stamps at their defaults (fasttrack.experiment.artefacts)
     STAMP_OMIT_AT_DEFAULT: ClassVar[tuple[str, ...]] = ("recipe", "bias_init_scale", "start_noise",
-                                                        "final_mean_field", "component_norm")
+                                                        "final_mean_field", "component_norm", "component_draw")
 
     @classmethod
     def apply_presets(cls, data: dict) -> dict:
