@@ -91,6 +91,48 @@ def test_wrong_start_moves_and_turns_the_start_and_finds_the_recovery():
     assert tool.recovery(np.full(5, 10.0), 80.0, hold=5) == 0
 
 
+def test_wrong_start_swaps_the_legs_mirrored_and_offsets_the_joints_only():
+    spec = importlib.util.spec_from_file_location("wrong_start_tool", TOOLS[0].parent / "wrong_start.py")
+    tool = importlib.util.module_from_spec(spec)
+    sys.modules["wrong_start_tool"] = tool
+    spec.loader.exec_module(tool)
+    from fasttrack.body.kinematics import pose_markers
+    from fasttrack.body.model import DOF, DOF_INDEX, MARKER_INDEX, body_from_lengths, rest_pose
+    body = body_from_lengths(1750.0)
+    x = np.tile(rest_pose(body), (2, 1))
+    x[:, :3] = [[100.0, -50.0, 950.0], [110.0, -50.0, 950.0]]        # yaw 0: the body's x-z plane is y = -50
+    for name, v in (("l_hip_y", -0.6), ("l_hip_x", 0.2), ("l_hip_z", 0.1), ("l_knee_y", 0.9), ("l_knee_z", 0.05),
+                    ("l_ankle_y", 0.2), ("r_hip_y", 0.3), ("r_knee_y", 0.1), ("l_shoulder_y", 0.4),
+                    ("abdomen_x", 0.1)):
+        x[:, DOF_INDEX[name]] = v
+    s = tool.swap_limbs(x, "legs")
+    np.testing.assert_array_equal(s[:, :6], x[:, :6])                 # the root kept
+    assert s[0, DOF_INDEX["r_hip_y"]] == -0.6 and s[0, DOF_INDEX["r_hip_x"]] == -0.2
+    assert s[0, DOF_INDEX["l_hip_y"]] == 0.3 and s[0, DOF_INDEX["l_shoulder_y"]] == 0.4   # the arms kept
+    np.testing.assert_allclose(tool.swap_limbs(s, "legs"), x)
+    m, ms = pose_markers(x, body), pose_markers(s, body)
+    mirror = np.array([1.0, -1.0, 1.0])
+    for side, other in (("l", "r"), ("r", "l")):
+        for joint in ("knee", "ankle"):
+            a, b = MARKER_INDEX[f"{side}_{joint}"], MARKER_INDEX[f"{other}_{joint}"]
+            np.testing.assert_allclose((ms[:, a] - [0.0, -50.0, 0.0]) * mirror, m[:, b] - [0.0, -50.0, 0.0],
+                                       atol=1e-6)
+    np.testing.assert_allclose(ms[:, MARKER_INDEX["l_wrist"]], m[:, MARKER_INDEX["l_wrist"]], atol=1e-9)
+    a = tool.swap_limbs(x, "limbs")
+    assert a[0, DOF_INDEX["r_shoulder_y"]] == 0.4 and a[0, DOF_INDEX["r_hip_y"]] == -0.6
+    assert a[0, DOF_INDEX["abdomen_x"]] == 0.1                        # the trunk kept
+    o = tool.offset_joints(x, 10.0, seed=3)
+    np.testing.assert_array_equal(o[:, :6], x[:, :6])
+    d = o[:, 6:] - x[:, 6:]
+    np.testing.assert_allclose(d[0], d[1])                             # one offset for both rows
+    lo, hi = np.array([q.lower for q in DOF[6:]]), np.array([q.upper for q in DOF[6:]])
+    assert np.all(o[:, 6:] >= lo) and np.all(o[:, 6:] <= hi)
+    free = (x[0, 6:] - np.radians(10) > lo) & (x[0, 6:] + np.radians(10) < hi)
+    np.testing.assert_allclose(np.abs(d[0, free]), np.radians(10.0))
+    np.testing.assert_array_equal(tool.offset_joints(x, 10.0, seed=3), o)
+    assert not np.array_equal(tool.offset_joints(x, 10.0, seed=4), o)
+
+
 def _robustness_tool():
     spec = importlib.util.spec_from_file_location("robustness_tool", TOOLS[0].parent / "robustness.py")
     tool = importlib.util.module_from_spec(spec)

@@ -2,6 +2,7 @@
 and the recovery of the tracks started from it, against the truth.
 
     python tools/wrong_start.py poses TRUTH_RUN OUT.npy [--shift MM] [--turn DEG] [--frames N]
+                                 [--swap legs|arms|limbs] [--joints DEG [--seed S]]
     python tools/wrong_start.py score TRUTH_RUN OUTPUT [--below MM] [--hold N]
     python tools/wrong_start.py table TRUTH_RUN OUTPUT... [--below MM] [--hold N]
 
@@ -9,6 +10,13 @@ and the recovery of the tracks started from it, against the truth.
 ``TRUTH_RUN/take`` with the root moved ``--shift`` mm to the walker's left (perpendicular to the
 root's travel over the first 20 true frames) and the heading (``root_yaw``, the outermost rotation of
 the pelvis: the whole body turns about the vertical through the root) turned by ``--turn`` degrees.
+``--swap`` and ``--joints`` make a start wrong in the joint angles only (the root's six DoF kept):
+``--swap legs`` gives each leg the other leg's angles, mirrored through the body's sagittal plane
+(the y-axis flexions kept, the x- and z-axis angles negated), so the leg that was forward is now
+behind — the left/right ambiguity of a walker's silhouette, which a search on silhouettes can
+settle the wrong way; ``arms`` does the same to the arms (clavicle to wrist), ``limbs`` to both.
+``--joints DEG`` adds DEG degrees, with a sign drawn per DoF from ``--seed`` (the same offset on every
+row, so the step between the rows is kept), to every non-root angle, clipped to the DoF limits.
 Track from it with ``tracker.init: OUT.npy`` on the take copy without ``truth.h5`` (the tracker sees
 no truth; the file is its only wrong input).
 
@@ -31,7 +39,7 @@ from pathlib import Path
 import h5py
 import numpy as np
 
-from fasttrack.body.model import DOF_INDEX
+from fasttrack.body.model import DOF, DOF_INDEX
 from fasttrack.experiment.takes import load_take
 from fasttrack.tracking.lost import frame_ranges, ranges_text
 
@@ -52,6 +60,39 @@ def wrong_poses(poses, shift: float, turn_deg: float, frames: int = 2) -> np.nda
     left = np.array([-v[1], v[0]])
     x[:, :2] += float(shift) * left
     x[:, ROOT_YAW] += np.radians(float(turn_deg))
+    return x
+
+
+#: the first non-root DoF (the root's six come first in the pose vector)
+N_ROOT = 6
+#: DoF names of the left leg and the left arm; the right side's are the same with ``r_``
+LIMB_DOFS = {
+    "legs": ("hip_y", "hip_x", "hip_z", "knee_y", "knee_z", "ankle_y"),
+    "arms": ("clavicle_x", "clavicle_z", "shoulder_y", "shoulder_x", "shoulder_z", "elbow_y", "elbow_z", "wrist_y"),
+}
+LIMB_DOFS["limbs"] = LIMB_DOFS["legs"] + LIMB_DOFS["arms"]
+
+
+def swap_limbs(poses, which: str) -> np.ndarray:
+    """Poses (..., 40) with the left and right ``which`` ("legs", "arms" or "limbs") exchanged, mirrored
+    through the body's sagittal (x-z) plane: a rotation about the body's y axis (a flexion) keeps its
+    sign, one about x or z changes it. The root and the trunk are unchanged."""
+    x = np.array(poses, dtype=np.float64)
+    for name in LIMB_DOFS[which]:
+        i, j = DOF_INDEX["l_" + name], DOF_INDEX["r_" + name]
+        sign = 1.0 if DOF[i].axis == 1 else -1.0
+        x[..., i], x[..., j] = sign * poses[..., j], sign * poses[..., i]
+    return x
+
+
+def offset_joints(poses, deg: float, seed: int = 0) -> np.ndarray:
+    """Poses (..., 40) with ``deg`` degrees added to every non-root angle, the sign drawn per DoF from
+    ``seed`` (one offset for every row), clipped to the DoF limits."""
+    x = np.array(poses, dtype=np.float64)
+    sign = np.random.default_rng(seed).choice([-1.0, 1.0], size=x.shape[-1] - N_ROOT)
+    lo = np.array([d.lower for d in DOF[N_ROOT:]])
+    hi = np.array([d.upper for d in DOF[N_ROOT:]])
+    x[..., N_ROOT:] = np.clip(x[..., N_ROOT:] + np.radians(float(deg)) * sign, lo, hi)
     return x
 
 
@@ -151,6 +192,11 @@ def main(argv) -> int:
     a.add_argument("--shift", type=float, default=0.0, help="mm to the walker's left (negative: right)")
     a.add_argument("--turn", type=float, default=0.0, help="degrees added to the heading")
     a.add_argument("--frames", type=int, default=2)
+    a.add_argument("--swap", choices=sorted(LIMB_DOFS), help="exchange the left and right legs, arms or both "
+                   "(mirrored; the root kept)")
+    a.add_argument("--joints", type=float, default=0.0, help="degrees added to every non-root angle, the sign "
+                   "drawn per DoF from --seed (the root kept)")
+    a.add_argument("--seed", type=int, default=0, help="the seed of --joints' signs")
     b = sub.add_parser("score")
     b.add_argument("truth_run")
     b.add_argument("output")
@@ -168,9 +214,17 @@ def main(argv) -> int:
     if args.cmd == "poses":
         truth = load_take(Path(args.truth_run) / "take")
         x = wrong_poses(truth.poses, args.shift, args.turn, args.frames)
+        if args.swap:
+            x = swap_limbs(x, args.swap)
+        if args.joints:
+            x = offset_joints(x, args.joints, args.seed)
         np.save(args.out, x)
+        from fasttrack.body.kinematics import pose_markers
+        err = np.linalg.norm(pose_markers(x, truth.body) - truth.markers[:len(x)], axis=-1).mean(axis=1)
         print(f"{args.out}: {len(x)} rows, root moved {args.shift:.0f} mm left of the travel, heading "
-              f"{args.turn:+.0f} deg")
+              f"{args.turn:+.0f} deg" + (f", {args.swap} swapped" if args.swap else "")
+              + (f", joints {args.joints:+.0f} deg (seed {args.seed})" if args.joints else "")
+              + "; 15-marker error on the take's body: " + " / ".join(f"{e:.1f}" for e in err) + " mm")
         return 0
     score(args.truth_run, args.output, args.below, args.hold)
     return 0
