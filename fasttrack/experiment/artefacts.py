@@ -338,6 +338,11 @@ def prepare(cfg, progress=log) -> Prepared:
     write_text(Path(cfg.output) / "config.yaml", dump_config(cfg))
     if cfg.tracker.init not in ("truth", "search"):          # a missing or malformed file fails before any work
         read_pose_file(cfg.tracker.init)
+    from .warmup import start_background
+    child = start_background()         # a cold kernel cache: compile the tracking kernels beside the rendering
+    if child is not None:
+        progress(f"kernel cache empty: compiling the training, prediction and likelihood kernels in the "
+                 f"background (pid {child.pid})")
     folder = ensure_take(cfg, progress)
     check_init(cfg)
     obs = ensure_observations(cfg, progress)
