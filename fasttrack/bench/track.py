@@ -5,7 +5,8 @@ Set-up (synthetic, no files): the default 1750 mm body walking forward, 4 camera
 true pose, edges from the mask), P = 1000 particles (``--quick``: 200), G = 100 Gibbs steps, order 1,
 D = 40, H = 100 priors with random parameters (speed does not depend on what was learned).
 
-Rows: SIR with the Baseline, a CRBM and an imCRBM-10 at half resolution (and the two priors again
+Rows: SIR with the Baseline, a CRBM and an imCRBM-10 at half resolution, the imCRBM-10 again with
+its component drawn once per prediction (``model.component_draw: once``, an option), (the two priors again
 with G = 30 and 10, :data:`FEWER_GIBBS`, not with ``--quick``); the annealed filter
 (Baseline dynamics, 5 layers) at half resolution, at quarter resolution with the default likelihood
 settings and with :data:`QUARTER_LIKELIHOOD`, and at half resolution twice more:
@@ -45,6 +46,8 @@ overridden by the environment variable ``FASTTRACK_BENCH_LIKELIHOOD`` (a YAML ma
 """
 from __future__ import annotations
 
+import copy
+import dataclasses
 import os
 import time
 
@@ -341,6 +344,12 @@ def run(args) -> None:
     for K, model in models.items():
         name = "CRBM (SIR)" if K == 1 else f"imCRBM-{K} (SIR)"
         rows.append((name, lambda m=model: sir(PriorDynamics(m, prior_std, 100, 1.0)), PoseLikelihood, obs_half, half))
+    for K, model in models.items():                       # model.component_draw: once (an option; README, Speed)
+        if K > 1:
+            held = copy.copy(model)
+            held.settings = dataclasses.replace(model.settings, component_draw="once")
+            rows.append((f"imCRBM-{K} (SIR), component drawn once", lambda m=held: sir(PriorDynamics(m, prior_std, 100, 1.0)),
+                         PoseLikelihood, obs_half, half))
     if not quick:
         for K, model in models.items():                   # the tracker's G against its speed (README, Speed)
             for G in FEWER_GIBBS:
