@@ -14,7 +14,7 @@ that on-disk caching and the (absent) fastmath policy are decided here once.
   - ``omp-passive`` (default): Numba's OpenMP layer with ``OMP_WAIT_POLICY=PASSIVE``: a worker
     with no work sleeps at once instead of spinning. With spinning workers a parallel region waits
     for the worker that lost its CPU to another process, so on a busy machine every region starts
-    late (``fasttrack bench --load`` measures it: README, Speed);
+    late (``fasttrack bench --load`` measures it: docs/SPEED.md);
   - ``omp-spin``: the OpenMP layer with its own wait policy (GNU OpenMP spins a while first);
   - ``workqueue``: Numba's own thread pool (no OpenMP);
   - ``numba``: leave both to Numba and the environment.
@@ -38,7 +38,7 @@ THREADING_MODES = {
     "workqueue": ("workqueue", None),
     "numba": (None, None),
 }
-#: the default mode, chosen by measurement on a busy machine (README, Speed)
+#: the default mode, chosen by measurement on a busy machine (docs/SPEED.md)
 DEFAULT_THREADING = "omp-passive"
 
 

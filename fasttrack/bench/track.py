@@ -344,14 +344,14 @@ def run(args) -> None:
     for K, model in models.items():
         name = "CRBM (SIR)" if K == 1 else f"imCRBM-{K} (SIR)"
         rows.append((name, lambda m=model: sir(PriorDynamics(m, prior_std, 100, 1.0)), PoseLikelihood, obs_half, half))
-    for K, model in models.items():                       # model.component_draw: once (an option; README, Speed)
+    for K, model in models.items():                       # model.component_draw: once (an option; docs/SPEED.md)
         if K > 1:
             held = copy.copy(model)
             held.settings = dataclasses.replace(model.settings, component_draw="once")
             rows.append((f"imCRBM-{K} (SIR), component drawn once", lambda m=held: sir(PriorDynamics(m, prior_std, 100, 1.0)),
                          PoseLikelihood, obs_half, half))
     if not quick:
-        for K, model in models.items():                   # the tracker's G against its speed (README, Speed)
+        for K, model in models.items():                   # the tracker's G against its speed (docs/SPEED.md)
             for G in FEWER_GIBBS:
                 name = ("CRBM (SIR)" if K == 1 else f"imCRBM-{K} (SIR)") + f", G = {G}"
                 rows.append((name, lambda m=model, G=G: sir(PriorDynamics(m, prior_std, G, 1.0)), PoseLikelihood,

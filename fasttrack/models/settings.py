@@ -33,7 +33,7 @@ and ``tracker.tau``; these two are the defaults of ``fasttrack generate`` and ``
 every one of the G steps) or ``once`` (an option: k drawn at the first step, from the chain's start,
 and held; the other G − 1 steps then need one component's hidden input instead of K, so an
 imCRBM-10's prediction costs about a CRBM's; a different sampler, its tracking cost measured in
-README, Speed). For K = 1 the two are the same.
+docs/SPEED.md). For K = 1 the two are the same.
 
 ``precision``: the dtype of the prediction kernel. ``float32`` (default) halves the memory traffic
 of the visible–hidden products: 1.8–1.9× faster than ``float64`` with 2 threads, 1.4–1.7× on one
