@@ -3,9 +3,11 @@ import shutil
 
 import h5py
 import numpy as np
+import pytest
 
 from fasttrack.body.model import DOF_INDEX, ROOT_YAW, body_from_lengths, rest_pose
 from fasttrack.config import load_config
+from fasttrack.errors import InputError
 from fasttrack.experiment.runner import run_all
 from fasttrack.tracking.lost import (LostMonitor, TravelWindow, frame_ranges, monitor_settings, ranges_text,
                                      restart_rows)
@@ -83,6 +85,54 @@ def test_facing_against_the_travel_is_off():
     ok = _monitor(T, LostSettings(frames=2))
     assert not any(ok.update(i, walk[i], obs[i], False, tw.velocity(i)) for i in range(T)) and not ok.off.any()
     assert np.allclose(ok.facing[4:], 1.0, atol=0.1)
+
+
+def test_the_coverage_fading_from_its_best_is_off():
+    """Rule 4: a slow drift off the person (the jog Baselines lagging the runner, docs/RESULTS.md §6) keeps κ above
+    the 0.3 floor for long; the mean κ over ``coverage_window`` frames below ``coverage_ratio`` × its best calls it."""
+    x = rest_pose(BODY)
+    obs = make_synthetic_observation(x, BODY, CAMS, scale=0.25)
+    T = 30
+    drift = np.tile(x, (T, 1))
+    drift[:, 0] += np.linspace(0.0, 300.0, T)                  # 10 mm a frame away from the person
+    drift[:, 1] += np.linspace(0.0, 150.0, T)
+    m = _monitor(T, LostSettings())                            # the defaults: ratio 0.8 over 10 frames
+    fired = [m.update(i, drift[i], obs, False) for i in range(T)]
+    assert np.isnan(m.coverage_mean[:9]).all() and np.isfinite(m.coverage_mean[9:]).all()
+    np.testing.assert_allclose(m.coverage_mean[9], m.coverage[:10].mean())
+    first = int(np.argmax(m.off))
+    assert 9 < first < 20 and m.coverage[first] > 0.4 and m.overlap[first] > 0.4   # well above the floor
+    assert m.off[first:].all() and fired.index(True) == first + 4
+    floor = _monitor(T, LostSettings(coverage_ratio=0.0))      # the fade off: rule 3, the floor alone
+    [floor.update(i, drift[i], obs, False) for i in range(T)]
+    assert int(np.argmax(floor.off)) > first + 4
+    # a good track: the estimate on the person, jittered by 20 mm and 0.05 rad: never off
+    rng = np.random.default_rng(0)
+    good = np.tile(x, (T, 1))
+    good[:, :3] += rng.normal(0.0, 20.0, (T, 3))
+    good[:, 6:] += rng.normal(0.0, 0.05, (T, good.shape[1] - 6))
+    ok = _monitor(T, LostSettings())
+    assert not any(ok.update(i, good[i], obs, False) for i in range(T)) and not ok.off.any()
+    assert np.nanmin(ok.coverage_mean) > 0.8 * np.nanmax(ok.coverage_mean)
+    # a re-start begins the window and the best afresh
+    m.reset()
+    m.update(T - 1, x, obs, False)
+    assert m.best == -np.inf and not m.off[T - 1]
+
+
+def test_bad_coverage_fade_settings_are_one_line_errors(tmp_path):
+    for text, expected in [("coverage_ratio: 1.5", "tracker.lost.coverage_ratio: 1.5 is out of range; must be <= 1"),
+                           ("coverage_ratio: -0.1", "tracker.lost.coverage_ratio: -0.1 is out of range; must be >= 0"),
+                           ("coverage_window: 0", "tracker.lost.coverage_window: 0 is out of range; must be >= 1"),
+                           ("coverage_window: 2.5", "tracker.lost.coverage_window: expected an integer, got 2.5")]:
+        p = tmp_path / "bad.yaml"
+        p.write_text(f"tracker:\n  lost:\n    {text}\n")
+        with pytest.raises(InputError) as e:
+            load_config(p)
+        assert expected in str(e.value) and "\n" not in str(e.value), str(e.value)
+    p.write_text("tracker: {lost: {coverage_ratio: 0}}\n")     # 0 turns the fade off
+    ok = load_config(p)
+    assert ok.tracker.lost.coverage_ratio == 0.0 and ok.tracker.lost.coverage_window == 10
 
 
 def _lost(out, key):

@@ -313,7 +313,7 @@ def track(cfg, method: MethodSpec, models: tuple, observations: StoredObservatio
     return dict(frames=frames_idx[:n], estimates=res.estimates, ess=res.ess, posterior=posterior[:n],
                 degenerate=res.degenerate, no_foreground=no_fg[:n], lost=monitor.lost[:n], reinit=restarted[:n],
                 coverage=monitor.coverage[:n], overlap=monitor.overlap[:n], estimate_loglik=monitor.loglik[:n],
-                facing=monitor.facing[:n],
+                facing=monitor.facing[:n], coverage_mean=monitor.coverage_mean[:n],
                 low_ess=res.ess < LOW_ESS_FRACTION * cfg.tracker.particles, init_poses=init_poses,
                 init=init_text, start=start, stopped=n < len(frames_idx), prior_tau=prior_tau), seconds
 
@@ -389,7 +389,8 @@ def lost_line(result: dict, rule) -> str:
     off = int(fr[0])
     text = (f"lost at frames {ranges_text(frame_ranges(result['lost'], off))} (the estimate covered less than "
             f"{rule.coverage:.0%} of the foreground or lay less than {rule.overlap:.0%} on it, or faced against "
-            f"the foreground's travel, for {rule.frames} frames)")
+            f"the foreground's travel, or its coverage over {rule.coverage_window} frames fell below "
+            f"{rule.coverage_ratio:.0%} of its best, for {rule.frames} frames)")
     again = np.flatnonzero(result["reinit"])
     if again.size:
         text += "; re-initialised by search at frame" + ("s " if again.size > 1 else " ") + ", ".join(

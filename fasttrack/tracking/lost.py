@@ -11,13 +11,24 @@ camera c, P particles. Signals of frame t (:class:`LostMonitor`, from one likeli
   the travel of the foreground over the ``search.frames`` frames up to t (:class:`TravelWindow`,
   the least-squares slope of the search's triangulated foreground point), where that travel is
   decisive (|v_t|·(F−1) ≥ ``search.travel`` mm) and at least ``lost.facing_speed`` (0.5 m/s: walking
-  pace); NaN otherwise (standing, in place, stepping about, too few frames).
+  pace); NaN otherwise (standing, in place, stepping about, too few frames);
+* the coverage's fade κ̄_t / max_{s≤t} κ̄_s, κ̄_t the mean of the last ``lost.coverage_window`` (10)
+  finite κ of the track since its (re)start (NaN until there are that many).
 
 Rule (``tracker.lost``): frame t is *off* when κ_t < ``coverage`` or o_t < ``overlap`` or every
 weight was zero, or φ_t < 0: the estimate faces against where the person goes (a front/back flip,
 which the silhouettes hardly show: a Baseline started facing backwards stayed on the person at
 ≈ 270–300 mm with κ, o ≈ 0.8; docs/RESULTS.md §6). That is the search's assumption, a walking
 person faces where they go; ``search.travel: 0`` (the travel never decides) turns it off for both.
+A frame is also off when κ̄_t < ``coverage_ratio`` · max_{s≤t} κ̄_s (0.8: the estimate covers a fifth
+less of the person than it did at its best on this track): a slow drift that the floor misses. The
+Baselines on subject 02's jog lag the runner and slide off at 470–667 mm with κ falling from ≈ 0.77
+to ≈ 0.55–0.6 at 200 mm and under 0.3 for one frame only, so rule 3 never called them lost without
+truth; by the fade the rule fires on them at frames 26–31 (at 166–222 mm; the truth's error first
+passes 200 mm at frames 17–44), while on none of the good tracks of the §6 runs (truth-started and
+no-truth CRBMs, the Baselines on the walks and the boxing, the wrong starts once recovered) is κ̄
+under 0.834 of its best for 5 frames in a row (the lowest: the boxing CRBM's arms) — measured on
+the stored signals of those runs. ``coverage_ratio: 0`` turns the fade off.
 The track is *lost* from the first of ``frames`` consecutive off frames, until the
 first frame that is not off. ESS alone says little here: a flat likelihood far from the body keeps
 ESS near P (issue 19: mean ESS 745 of 1000 for a CRBM 4 m off). With ``reinit`` the runner
@@ -36,6 +47,7 @@ there, 156–167 mm on the next frames — while from rows carrying a walking po
 """
 from __future__ import annotations
 
+import collections
 import dataclasses
 from typing import Callable, Iterable
 
@@ -50,8 +62,10 @@ from .initial import decisive_travel, foreground_point, refine_over_frames, smoo
 #: into jobs that re-start (their estimates follow it): 1 coverage / overlap / zero weights, one-frame
 #: re-start rows; 2 adds the facing signal and the step-6 re-start rows; 3 the facing signal only at
 #: walking speed (``lost.facing_speed``: at rule 2 a boxer stepping back was called lost in every
-#: track, truth-started ones included; docs/RESULTS.md §6)
-LOST_RULE = 3
+#: track, truth-started ones included; docs/RESULTS.md §6); 4 adds the coverage's fade (κ̄ over
+#: ``lost.coverage_window`` frames below ``lost.coverage_ratio`` × its best on the track: at rule 3
+#: the jog Baselines drifting off to 470–667 mm were never called lost without truth)
+LOST_RULE = 4
 
 
 class LostMonitor:
@@ -71,9 +85,12 @@ class LostMonitor:
         self.overlap = np.full(T, np.nan)
         self.loglik = np.full(T, np.nan)
         self.facing = np.full(T, np.nan)
+        self.coverage_mean = np.full(T, np.nan)   # κ̄_t
         self.off = np.zeros(T, dtype=bool)
         self.lost = np.zeros(T, dtype=bool)
         self.run = 0                           # consecutive off frames
+        self.recent = collections.deque(maxlen=int(settings.coverage_window))   # the last finite κ
+        self.best = -np.inf                    # max κ̄ since the (re)start
 
     def signals(self, estimate, obs) -> tuple[float, float, float]:
         """(coverage, overlap, log-likelihood) of one pose (40,) on obs; NaN where the pose is invalid
@@ -100,16 +117,24 @@ class LostMonitor:
             psi = float(np.asarray(estimate, dtype=np.float64)[ROOT_YAW])
             self.facing[i] = float(np.dot([np.cos(psi), np.sin(psi)], travel) / np.linalg.norm(travel))
         s = self.settings
+        if np.isfinite(self.coverage[i]):
+            self.recent.append(self.coverage[i])
+        if len(self.recent) == self.recent.maxlen:
+            self.coverage_mean[i] = float(np.mean(self.recent))
+            self.best = max(self.best, self.coverage_mean[i])
+        faded = bool(self.coverage_mean[i] < s.coverage_ratio * self.best)
         self.off[i] = (bool(degenerate) or not (self.coverage[i] >= s.coverage and self.overlap[i] >= s.overlap)
-                       or bool(self.facing[i] < 0.0))
+                       or bool(self.facing[i] < 0.0) or faded)
         self.run = self.run + 1 if self.off[i] else 0
         if self.run >= s.frames:
             self.lost[i - self.run + 1:i + 1] = True
         return self.run == s.frames
 
     def reset(self):
-        """After a re-start: count off frames afresh."""
+        """After a re-start: count off frames afresh; the coverage's window and best start again."""
         self.run = 0
+        self.recent.clear()
+        self.best = -np.inf
 
 
 class TravelWindow:

@@ -124,8 +124,10 @@ class LostSettings:
     than ``overlap`` of its silhouette lies on it, or every weight was zero; ``frames`` consecutive
     off frames are a lost track; a frame is also off when the estimate faces against the
     foreground's travel, where that travel is decisive and at least ``facing_speed`` m/s (a walking
-    person faces where they go; a boxer stepping back at 0.2-0.3 m/s does not). ``reinit``: re-start
-    there by the one-frame search, at most ``max_reinit`` times a job.
+    person faces where they go; a boxer stepping back at 0.2-0.3 m/s does not); and when the mean
+    coverage over the last ``coverage_window`` frames falls below ``coverage_ratio`` times its best
+    on the track (a slow drift off the person; 0: never). ``reinit``: re-start there by the
+    one-frame search, at most ``max_reinit`` times a job.
     """
     coverage: float = bounded(0.3, ge=0, le=1, doc="least share of the foreground the estimate covers")
     overlap: float = bounded(0.3, ge=0, le=1, doc="least share of the estimate's silhouette on the foreground")
@@ -133,9 +135,12 @@ class LostSettings:
     reinit: bool = False
     max_reinit: int = bounded(3, ge=0)
     facing_speed: float = bounded(0.5, ge=0, doc="least foreground speed (m/s) for the facing test")
+    coverage_ratio: float = bounded(0.8, ge=0, le=1,
+                                    doc="least ratio of the windowed coverage to its best on the track (0: off)")
+    coverage_window: int = bounded(10, ge=1, doc="frames of the coverage mean for coverage_ratio")
 
     #: later additions, left out of artefact stamps at their defaults (fasttrack.experiment.artefacts)
-    STAMP_OMIT_AT_DEFAULT: ClassVar[tuple[str, ...]] = ("facing_speed",)
+    STAMP_OMIT_AT_DEFAULT: ClassVar[tuple[str, ...]] = ("facing_speed", "coverage_ratio", "coverage_window")
 
 
 @dataclass(frozen=True)
