@@ -149,3 +149,63 @@ def test_polish_start_refits_each_row_and_keeps_the_step():
     np.testing.assert_allclose(out[1, :2] - out[0, :2], off[1, :2] - off[0, :2])
     assert lik.score(out[:1], obs[0])[0] >= lik.score(off[:1], obs[0])[0]
     assert abs(out[0, 0] - x[0, 0]) < 30.0, (out[0, 0], x[0, 0])
+
+
+def test_refine_over_frames_with_the_travel_does_not_lag_a_walker():
+    """search.velocity: the window filter's particles carried by the travel each frame; a Baseline filter
+    without it trails a walker at 25 mm/frame (its diffusion must catch up every frame), with it the
+    root's (x, y) estimates sit closer to the walker's along the walk."""
+    from fasttrack.tracking.initial import refine_over_frames
+    F = 8
+    x = _walk(0.0, frames=F)
+    obs = make_synthetic_observation(x, BODY, CAMS, scale=0.25)
+    lik = PoseLikelihood(BODY, LikelihoodSettings())
+    std = DiffusionSettings(position=8.0, angle=0.02).std()
+    v = np.array([SPEED, 0.0])
+    lag = {}
+    for name, vel in (("still", None), ("moving", v)):
+        est, fwd = refine_over_frames(x[0], obs, lik.bind, range(F), std, 3, 120, np.random.default_rng(5),
+                                      forward=True, velocity=vel)
+        lag[name] = (np.abs(fwd[1:, 0] - x[1:, 0]).mean(), np.abs(est[:, 0] - x[:, 0]).mean())
+    assert lag["moving"][0] < lag["still"][0] and lag["moving"][1] < lag["still"][1], lag
+    assert lag["moving"][0] < 0.6 * SPEED, lag
+
+
+@pytest.mark.parametrize("key,value,expected", [
+    ("velocity", "yes", "tracker.search.velocity"),
+    ("anchor", 1, "tracker.search.anchor"),
+])
+def test_search_options_refuse_bad_values_in_one_line(key, value, expected):
+    from fasttrack.errors import InputError
+    with pytest.raises(InputError) as e:
+        load_config(TINY, {"tracker": {"search": {key: value}}})
+    assert expected in str(e.value) and "\n" not in str(e.value)
+
+
+def test_smooth_start_anchored_at_the_first_row():
+    """search.anchor: the root lines keep their slopes (the travel's for x, y) but pass through row 0's
+    own (x, y) and yaw; the joint angles stay as estimated."""
+    E = np.tile(rest_pose(BODY), (5, 1))
+    E[:, 0] = [10.0, 30.0, 20.0, 60.0, 80.0]
+    E[:, 1] = [-5.0, 0.0, 5.0, 0.0, 5.0]
+    E[:, ROOT_YAW] = [0.3, 0.1, 0.0, 0.1, 0.2]
+    E[:, 10] = np.arange(5)
+    out = smooth_start(E, velocity=(20.0, 1.0), anchor=True)
+    np.testing.assert_allclose(out[0, [0, 1, ROOT_YAW]], E[0, [0, 1, ROOT_YAW]])
+    np.testing.assert_allclose(out[1, :2] - out[0, :2], [20.0, 1.0])
+    slope = np.polyfit(np.arange(5), E[:, ROOT_YAW], 1)[0]
+    np.testing.assert_allclose(out[1, ROOT_YAW] - out[0, ROOT_YAW], slope)
+    np.testing.assert_array_equal(out[:, 10], [0.0, 1.0])
+    free = smooth_start(E, anchor=True)                          # no travel: the fitted slope
+    np.testing.assert_allclose(free[1, 0] - free[0, 0], np.polyfit(np.arange(5), E[:, 0], 1)[0])
+
+
+def test_the_body_fit_leaves_the_start_only_options_out():
+    """The body fit's first search runs without search.velocity and search.anchor (their defaults), so a
+    config setting them tracks with the body it had without them: every name is a search option."""
+    from dataclasses import fields, replace
+    from fasttrack.tracking.body_fit import START_ONLY
+    names = {f.name for f in fields(SearchSettings)}
+    assert set(START_ONLY) <= names
+    on = SearchSettings(velocity=True, anchor=True)
+    assert replace(on, **START_ONLY) == SearchSettings()

@@ -29,6 +29,7 @@ The job then runs the automatic start again with the fitted body (fasttrack.expe
 """
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -45,6 +46,9 @@ FIT_SHAPE = {"clavicle_drop": -0.035, "hip_forward": 0.025}
 FIT_START = {"stature": 1700.0, "leg": 1.0, "trunk": 0.5, "arm": 0.85}
 #: the range of every parameter
 FIT_BOUNDS = {"stature": (1200.0, 2200.0), "leg": (0.6, 1.5), "trunk": (0.25, 1.3), "arm": (0.5, 1.4)}
+#: options of ``tracker.search`` that shape the start alone: the fit's first search runs without them
+#: (their defaults), so a config that sets them tracks with the body it had without them
+START_ONLY = {"velocity": False, "anchor": False}
 #: Baseline σ of a candidate's pose re-fit (mm for the root translation, rad for every rotation)
 FIT_POSITION, FIT_ANGLE = 30.0, 0.08
 
@@ -167,6 +171,7 @@ def estimate_body(observations, start_body, make_bind, search, fit, particles: i
     on ``fit.frames`` frames of its window; ``seed`` (a list of ints) seeds the search and the fit."""
     seed = [int(s) for s in np.atleast_1d(seed)]
     rng = np.random.default_rng(seed)
+    search = dataclasses.replace(search, **{k: v for k, v in START_ONLY.items() if hasattr(search, k)})
     res = search_start(observations, start_body, make_bind(start_body), search, particles, rng, diffusion_std,
                        survival, shrink, n_frames=n_frames)
     est = res.estimates if res.estimates is not None else res.poses[:1]

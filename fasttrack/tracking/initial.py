@@ -30,7 +30,11 @@ Automatic start (``init: search``, :func:`search_start`), on the first F = ``sea
    over the F backward estimates (the (x, y) slope: the travel v when decisive), so that the two
    rows carry a smooth velocity for a learned prior; with ``search.two_way`` the (x, y) line goes
    through the mean of the forward and the backward estimates (each pass lags the walker, in
-   opposite directions).
+   opposite directions). With ``search.velocity`` (and a decisive travel) the filter's particles
+   move by v each frame before the step (−v backward), a constant-velocity Baseline that does not
+   lag the walker; with ``search.anchor`` the root lines keep their slopes but pass through the
+   frame-0 estimate's own (x, y) and yaw (its joint angles were fitted with that root, and the
+   pelvis yaw swings with the gait, which a line through the window's mean does not follow).
 7. with ``search.polish`` = R > 0, each start row is re-fitted on its frame by R annealed steps
    (``search.layers`` layers, P particles, Baseline σ = POLISH_POSITION mm / POLISH_ANGLE rad;
    never to a lower likelihood), the root's (x, y) step between the rows kept
@@ -125,6 +129,8 @@ class SearchResult:
     point: np.ndarray             # (3,) the triangulated foreground point of the first frame
     start: int = 0                # the video frame of poses[0]
     estimates: np.ndarray | None = None   # (F, 40) step 6's estimates of the window's frames (None: one frame)
+    forward: np.ndarray | None = None     # (F, 40) step 6's forward-pass estimates (row 0 NaN; None: one frame)
+    first: np.ndarray | None = None       # (40,) the refined pose of the first frame (steps 4-5)
 
     def describe(self) -> str:
         """One line: heading in degrees, what decided it, the score and the travel speed."""
@@ -238,13 +244,25 @@ def search_frame(obs, body, loglik, search, particles: int, rng, survival: float
                         by, v, p)
 
 
+def _moved(parts, velocity, dt: float):
+    """``parts`` with every particle's root (x, y) moved by velocity·dt (the constant-velocity prediction)."""
+    if velocity is None or dt == 0:
+        return parts
+    from .filters import Particles
+    poses = np.array(parts.state["poses"], dtype=np.float64)
+    poses[:, :2] += np.asarray(velocity, dtype=np.float64) * float(dt)
+    return Particles({**parts.state, "poses": poses}, parts.weights)
+
+
 def refine_over_frames(pose0, observations, bind, frames, diffusion_std, layers: int, particles: int, rng,
-                       survival: float = 0.5, shrink: float = 0.5, forward: bool = False):
+                       survival: float = 0.5, shrink: float = 0.5, forward: bool = False, velocity=None):
     """Step 6: estimates (F, 40) of ``frames`` (F ≥ 2) from an annealed Baseline filter run forward and back.
 
     ``bind(obs) -> loglik``; the forward pass starts at ``pose0`` on frames[0] and runs to frames[−1],
     the backward pass runs from there to frames[0]; returned are the backward estimates, oldest first,
     and with ``forward`` also the forward ones (F, 40; row 0 NaN: frame 0 is where it starts).
+    ``velocity`` (2,) mm per frame, when given: before each step the particles' root (x, y) moves by
+    it times the frame step (forward +, backward −), so the filter does not lag a walker.
     """
     from .dynamics import BaselineDynamics
     from .filters import AnnealedPF
@@ -252,19 +270,25 @@ def refine_over_frames(pose0, observations, bind, frames, diffusion_std, layers:
     frames = [int(t) for t in frames]
     parts = filt.start(pose0, int(particles), rng)
     fwd = [np.full(np.shape(pose0)[-1], np.nan)]
+    prev = frames[0]
     for t in frames[1:]:
+        parts = _moved(parts, velocity, t - prev)
         parts, s = filt.step(parts, bind(observations[t]), rng)
         fwd.append(s.estimate)
+        prev = t
     back = []
     for t in frames[::-1]:
+        parts = _moved(parts, velocity, t - prev)
         parts, s = filt.step(parts, bind(observations[t]), rng)
         back.append(s.estimate)
+        prev = t
     if forward:
         return np.array(back[::-1]), np.array(fwd)
     return np.array(back[::-1])
 
 
-def smooth_start(estimates: np.ndarray, n0: int = INIT_FRAMES, velocity=None, forward=None) -> np.ndarray:
+def smooth_start(estimates: np.ndarray, n0: int = INIT_FRAMES, velocity=None, forward=None,
+                 anchor: bool = False) -> np.ndarray:
     """The first n0 rows of ``estimates`` (F, 40), root (x, y) and yaw replaced by a line fit over all F rows.
 
     ``velocity`` (2,) mm per frame, when given, is the slope of the root's (x, y) line (the line
@@ -272,7 +296,10 @@ def smooth_start(estimates: np.ndarray, n0: int = INIT_FRAMES, velocity=None, fo
     direct measurement, while a Baseline filter lags behind a moving body. ``forward`` (F, 40), the
     forward pass's estimates (NaN rows skipped), when given: the root's (x, y) line is fitted to the
     mean of both passes where both are (the backward pass lags ahead of a walker, the forward one
-    behind it, by the same diffusion), else to the backward estimates.
+    behind it, by the same diffusion), else to the backward estimates. ``anchor``: the lines keep
+    their slopes but pass through row 0's own (x, y) and yaw (the first frame's root as estimated
+    together with its joint angles; the pelvis yaw swings with the gait, which a line through the
+    window's mean does not follow).
     """
     E = np.asarray(estimates, dtype=np.float64)
     F = E.shape[0]
@@ -294,6 +321,8 @@ def smooth_start(estimates: np.ndarray, n0: int = INIT_FRAMES, velocity=None, fo
         if velocity is not None and k < 2:
             slope = float(velocity[k])
             icpt = float(ek.mean() - slope * tk.mean())
+        if anchor:
+            icpt = float(E[0, k])
         out[:, k] = icpt + slope * t[:n0]
     return out
 
@@ -362,15 +391,16 @@ def search_start(observations, body, bind, search, particles: int, rng, diffusio
     if F < 2:
         return dataclasses.replace(res, start=int(start))
     sigma = search.joint_prior
-    est, fwd = refine_over_frames(res.poses[0], observations, lambda o: with_joint_prior(bind(o), sigma), window,
-                                  diffusion_std, search.layers, particles, rng, survival, shrink, forward=True)
     vel = res.travel if decisive_travel(res.travel, F, search.travel) else None
+    est, fwd = refine_over_frames(res.poses[0], observations, lambda o: with_joint_prior(bind(o), sigma), window,
+                                  diffusion_std, search.layers, particles, rng, survival, shrink, forward=True,
+                                  velocity=vel if getattr(search, "velocity", False) else None)
     two_way = fwd if getattr(search, "two_way", False) else None
-    poses = smooth_start(est, velocity=vel, forward=two_way)
+    poses = smooth_start(est, velocity=vel, forward=two_way, anchor=getattr(search, "anchor", False))
     if getattr(search, "polish", 0) > 0:
         poses = polish_start(poses, observations, window[:poses.shape[0]], bind, body, search.polish,
                              search.layers, particles, rng, survival, shrink)
-    return dataclasses.replace(res, poses=poses, start=int(start), estimates=est)
+    return dataclasses.replace(res, poses=poses, start=int(start), estimates=est, forward=fwd, first=res.poses[0])
 
 
 def search_initial_pose(obs, body, loglik, search, particles: int, rng, survival: float = 0.5,

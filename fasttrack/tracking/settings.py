@@ -99,7 +99,10 @@ class SearchSettings:
     when it is decisive (else the better fit), and its joint angles are refined by an annealed
     Baseline filter forward over the ``frames`` frames and back (fasttrack.tracking.initial);
     ``two_way``: the start's root (x, y) from the mean of both passes (each lags the walker);
-    ``polish``: each start row re-fitted on its frame by that many annealed steps.
+    ``polish``: each start row re-fitted on its frame by that many annealed steps;
+    ``velocity``: the filter over the frames moves its particles by the travel each frame (when the
+    travel is decisive), so it does not lag a walker; ``anchor``: the start's root (x, y) and yaw
+    lines pass through the first frame's estimate instead of the window's mean.
     """
     headings: int = bounded(12, ge=1, le=64)
     layers: int = bounded(5, ge=1)
@@ -111,9 +114,11 @@ class SearchSettings:
     joint_prior: float = bounded(0.0, ge=0, doc="rad, σ of the pull of every joint angle toward the rest pose (0: none)")
     two_way: bool = False
     polish: int = bounded(0, ge=0, doc="annealed steps re-fitting each start row on its frame (0: none)")
+    velocity: bool = False
+    anchor: bool = False
 
     #: later additions, left out of artefact stamps at their defaults (fasttrack.experiment.artefacts)
-    STAMP_OMIT_AT_DEFAULT: ClassVar[tuple[str, ...]] = ("two_way", "polish")
+    STAMP_OMIT_AT_DEFAULT: ClassVar[tuple[str, ...]] = ("two_way", "polish", "velocity", "anchor")
 
 
 @dataclass(frozen=True)
