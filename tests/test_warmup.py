@@ -30,6 +30,8 @@ def test_start_background_only_on_a_cold_cache(monkeypatch, env, cached, starts)
     for key, value in env.items():
         monkeypatch.setenv(key, value)
     monkeypatch.setattr(warmup, "kernels_cached", lambda: cached)
+    monkeypatch.setattr(warmup, "_started", False)
+    monkeypatch.setattr(warmup, "_cache_folder", lambda: None)
     launched = []
 
     class FakePopen:
@@ -48,10 +50,52 @@ def test_start_background_only_on_a_cold_cache(monkeypatch, env, cached, starts)
         assert not launched
 
 
-def test_a_failed_start_is_not_an_error(monkeypatch):
+def _cold(monkeypatch, folder):
     monkeypatch.delenv("FASTTRACK_WARMUP", raising=False)
     monkeypatch.delenv("NUMBA_DISABLE_JIT", raising=False)
     monkeypatch.setattr(warmup, "kernels_cached", lambda: False)
+    monkeypatch.setattr(warmup, "_started", False)
+    monkeypatch.setattr(warmup, "_cache_folder", lambda: str(folder))
+
+
+class _Popen:
+    def __init__(self, launched):
+        self.launched = launched
+
+    def __call__(self, cmd, **kw):
+        self.launched.append(cmd)
+        return type("P", (), {"pid": 4242})()
+
+
+def test_one_child_at_a_time(monkeypatch, tmp_path):
+    """A process starts one child; a live child's lock file stops another process from starting a
+    second; a stale lock (no such process) does not."""
+    import os
+    _cold(monkeypatch, tmp_path)
+    launched = []
+    monkeypatch.setattr(subprocess, "Popen", _Popen(launched))
+    assert warmup.start_background() is not None
+    assert warmup.start_background() is None                  # the same process: not twice
+    assert len(launched) == 1
+    monkeypatch.setattr(warmup, "_started", False)             # another process, the child running
+    (tmp_path / warmup.LOCK_NAME).write_text(str(os.getpid()))
+    assert warmup.start_background() is None and len(launched) == 1
+    (tmp_path / warmup.LOCK_NAME).write_text("999999999")      # a lock left by a child that died
+    assert warmup.start_background() is not None and len(launched) == 2
+
+
+def test_the_child_releases_its_lock(monkeypatch, tmp_path):
+    _cold(monkeypatch, tmp_path)
+    seen = []
+    monkeypatch.setattr(warmup, "warm", lambda: seen.append((tmp_path / warmup.LOCK_NAME).read_text()))
+    warmup.main()
+    import os
+    assert seen == [str(os.getpid())]
+    assert not (tmp_path / warmup.LOCK_NAME).exists()
+
+
+def test_a_failed_start_is_not_an_error(monkeypatch, tmp_path):
+    _cold(monkeypatch, tmp_path)
 
     def fail(*a, **kw):
         raise OSError("no processes left")

@@ -12,8 +12,13 @@ cache entries while the parent renders; the parent then loads them instead of co
 compiles one itself when it gets there first: either way the same machine code).
 
 The child reads and writes nothing but Numba's cache (whose entries Numba writes to a temporary file
-and renames), draws no number the parent uses, and is not waited for; its output goes nowhere.
-``FASTTRACK_WARMUP=0`` (or ``FASTTRACK_NUMBA_CACHE=0``, or ``NUMBA_DISABLE_JIT=1``) turns it off.
+and renames) and its lock file, draws no number the parent uses, and is not waited for; its output
+goes nowhere. At most one child runs at a time: a process starts at most one, and the child holds
+:data:`LOCK_NAME` in the cache folder (its pid) while it compiles, so that a second process that
+finds the cache still cold while the first child compiles (a test suite's many runs, parallel
+sweeps) does not start another (several children compiling the same kernels slowed a test suite
+by 90 s). ``FASTTRACK_WARMUP=0`` (or ``FASTTRACK_NUMBA_CACHE=0``, or ``NUMBA_DISABLE_JIT=1``) turns
+it off.
 """
 from __future__ import annotations
 
@@ -23,6 +28,36 @@ import sys
 
 #: environment switch of :func:`start_background` ("0": never start the child)
 ENV = "FASTTRACK_WARMUP"
+#: the lock file a running child holds in the likelihood kernel's cache folder (its pid)
+LOCK_NAME = "fasttrack-warmup.lock"
+
+_started = False                       # this process has started a child
+
+
+def _cache_folder() -> str | None:
+    """The likelihood kernel's cache folder (None without a cache)."""
+    from ..tracking.scoring import pose_likelihood_kernel
+    try:
+        return pose_likelihood_kernel._cache._cache_path
+    except AttributeError:
+        return None
+
+
+def _lock_held(path: str) -> bool:
+    """Whether ``path`` names a live process (a running child)."""
+    try:
+        pid = int(open(path).read().strip() or 0)
+    except (OSError, ValueError):
+        return False
+    if pid <= 0:
+        return False
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:
+        return True
+    return True
 
 
 def kernels_cached() -> bool:
@@ -37,13 +72,34 @@ def kernels_cached() -> bool:
 
 def start_background() -> subprocess.Popen | None:
     """Start :func:`warm` in a child process when the kernel cache is cold; returns it (None if not started)."""
+    global _started
     from .._jit import CACHE
-    if (os.environ.get(ENV, "1") == "0" or not CACHE or os.environ.get("NUMBA_DISABLE_JIT", "0") not in ("", "0")
-            or kernels_cached()):
+    if (_started or os.environ.get(ENV, "1") == "0" or not CACHE
+            or os.environ.get("NUMBA_DISABLE_JIT", "0") not in ("", "0") or kernels_cached()):
+        return None
+    folder = _cache_folder()
+    if folder is not None and _lock_held(os.path.join(folder, LOCK_NAME)):
         return None
     try:
-        return subprocess.Popen([sys.executable, "-m", __name__], stdin=subprocess.DEVNULL,
-                                stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, start_new_session=True)
+        child = subprocess.Popen([sys.executable, "-m", __name__], stdin=subprocess.DEVNULL,
+                                 stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, start_new_session=True)
+    except OSError:
+        return None
+    _started = True
+    return child
+
+
+def _hold_lock():
+    """Write this process's pid into the lock file (best effort); returns its path or None."""
+    folder = _cache_folder()
+    if folder is None:
+        return None
+    try:
+        os.makedirs(folder, exist_ok=True)
+        path = os.path.join(folder, LOCK_NAME)
+        with open(path, "w") as f:
+            f.write(str(os.getpid()))
+        return path
     except OSError:
         return None
 
@@ -81,5 +137,18 @@ def warm() -> None:
     dyn.propagate(dyn.init(np.stack([x, x]), 8, rng), rng)
 
 
+def main() -> None:
+    """The child: hold the lock while warming the kernels, then release it."""
+    lock = _hold_lock()
+    try:
+        warm()
+    finally:
+        if lock is not None:
+            try:
+                os.remove(lock)
+            except OSError:
+                pass
+
+
 if __name__ == "__main__":
-    warm()
+    main()
