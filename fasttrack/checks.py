@@ -108,7 +108,8 @@ def check_output(cfg, config_path=None) -> None:
 _TMP_RE = re.compile(r"^\.(?P<stem>.*)\.(?P<host>[A-Za-z0-9-]+)\.(?P<pid>\d+)\.[^.]+\.tmp")
 
 
-def _pid_alive(pid: int) -> bool:
+def pid_alive(pid: int) -> bool:
+    """Whether process ``pid`` of this host exists (one of another user counts as alive)."""
     try:
         os.kill(pid, 0)
     except ProcessLookupError:
@@ -137,7 +138,7 @@ def clean_stale_temporaries(folder, now: float | None = None) -> list[Path]:
         m = _TMP_RE.match(p.name)
         try:
             if m and m["host"] == host:
-                stale = not _pid_alive(int(m["pid"]))
+                stale = not pid_alive(int(m["pid"]))
             else:
                 stale = now - p.stat().st_mtime > STALE_TEMPORARY_S
             if stale:

@@ -35,6 +35,15 @@ def _free_names(tree: ast.Module) -> set[str]:
     return used - bound - {"__file__", "__name__", "__doc__"}
 
 
+def load_tool(name: str):
+    """The module of ``tools/<name>.py`` (tools are scripts, not a package), registered as ``<name>_tool``."""
+    spec = importlib.util.spec_from_file_location(f"{name}_tool", TOOLS[0].parent / f"{name}.py")
+    tool = importlib.util.module_from_spec(spec)
+    sys.modules[f"{name}_tool"] = tool
+    spec.loader.exec_module(tool)
+    return tool
+
+
 @pytest.mark.parametrize("path", TOOLS, ids=[p.name for p in TOOLS])
 def test_every_name_a_tool_uses_is_bound(path):
     assert _free_names(ast.parse(path.read_text(), str(path))) == set()
@@ -46,10 +55,7 @@ def test_the_free_name_check_catches_a_missing_import():
 
 
 def test_robustness_summary_counts_errors_and_lost_runs(tmp_path):
-    spec = importlib.util.spec_from_file_location("robustness_tool", TOOLS[0].parent / "robustness.py")
-    tool = importlib.util.module_from_spec(spec)
-    sys.modules["robustness_tool"] = tool
-    spec.loader.exec_module(tool)
+    tool = load_tool("robustness")
     good = np.full(30, 20.0)
     bad = np.concatenate([np.full(5, 20.0), np.full(25, 400.0)])       # above 200 mm from frame 5
     with h5py.File(tmp_path / "results.h5", "w") as f:
@@ -67,10 +73,7 @@ def test_robustness_summary_counts_errors_and_lost_runs(tmp_path):
 
 
 def test_wrong_start_moves_and_turns_the_start_and_finds_the_recovery():
-    spec = importlib.util.spec_from_file_location("wrong_start_tool", TOOLS[0].parent / "wrong_start.py")
-    tool = importlib.util.module_from_spec(spec)
-    sys.modules["wrong_start_tool"] = tool
-    spec.loader.exec_module(tool)
+    tool = load_tool("wrong_start")
     from fasttrack.body.kinematics import pose_markers
     from fasttrack.body.model import body_from_lengths, rest_pose
     body = body_from_lengths(1750.0)
@@ -92,10 +95,7 @@ def test_wrong_start_moves_and_turns_the_start_and_finds_the_recovery():
 
 
 def test_wrong_start_swaps_the_legs_mirrored_and_offsets_the_joints_only():
-    spec = importlib.util.spec_from_file_location("wrong_start_tool", TOOLS[0].parent / "wrong_start.py")
-    tool = importlib.util.module_from_spec(spec)
-    sys.modules["wrong_start_tool"] = tool
-    spec.loader.exec_module(tool)
+    tool = load_tool("wrong_start")
     from fasttrack.body.kinematics import pose_markers
     from fasttrack.body.model import DOF, DOF_INDEX, MARKER_INDEX, body_from_lengths, rest_pose
     body = body_from_lengths(1750.0)
@@ -134,10 +134,7 @@ def test_wrong_start_swaps_the_legs_mirrored_and_offsets_the_joints_only():
 
 
 def _robustness_tool():
-    spec = importlib.util.spec_from_file_location("robustness_tool", TOOLS[0].parent / "robustness.py")
-    tool = importlib.util.module_from_spec(spec)
-    sys.modules["robustness_tool"] = tool
-    spec.loader.exec_module(tool)
+    tool = load_tool("robustness")
     return tool
 
 

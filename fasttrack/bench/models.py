@@ -66,10 +66,14 @@ def _train_rates(K, N, repeats, n_cases, rng):
     return out
 
 
+def _predict_inputs(K, P, rng):
+    """(model, histories (P, D), keys (P,)) of the prediction rows."""
+    return (_model(K, 1, rng, scale=0.1), rng.standard_normal((P, D)),
+            rng.integers(0, 2 ** 64, size=P, dtype=np.uint64))
+
+
 def _predict_times(K, repeats, P, G, rng):
-    p = _model(K, 1, rng, scale=0.1)
-    hist = rng.standard_normal((P, D))
-    keys = rng.integers(0, 2 ** 64, size=P, dtype=np.uint64)
+    p, hist, keys = _predict_inputs(K, P, rng)
     out = {}
     for prec in ("float64", "float32"):
         out[prec] = median_seconds(lambda: predict_keys(p, hist, G, 1.0, keys, prec), max(repeats, 1))
@@ -88,9 +92,7 @@ def _predict_times(K, repeats, P, G, rng):
 
 def _held_times(K, repeats, P, G, rng):
     """float32 prediction with the component drawn at every step and once (held), interleaved."""
-    p = _model(K, 1, rng, scale=0.1)
-    hist = rng.standard_normal((P, D))
-    keys = rng.integers(0, 2 ** 64, size=P, dtype=np.uint64)
+    p, hist, keys = _predict_inputs(K, P, rng)
     out = {}
     for draw in ("step", "once"):
         def call(draw=draw):

@@ -49,15 +49,8 @@ def _lock_held(path: str) -> bool:
         pid = int(open(path).read().strip() or 0)
     except (OSError, ValueError):
         return False
-    if pid <= 0:
-        return False
-    try:
-        os.kill(pid, 0)
-    except ProcessLookupError:
-        return False
-    except PermissionError:
-        return True
-    return True
+    from ..checks import pid_alive
+    return pid > 0 and pid_alive(pid)
 
 
 def kernels_cached() -> bool:
